@@ -1,0 +1,214 @@
+/* Writes the FMI 2.0 modelDescription.xml from the variables table (variables.h): the build runs it, so the
+ * XML can never disagree with the code.  Usage: gen_model_description OUTPUT.xml */
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+#include "variables.h"
+
+typedef struct {
+    const char *name, *causality, *variability, *initial, *start, *unit, *deps, *description;
+    int is_real;
+} Row;
+
+#define WM_ROW_REAL(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
+    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 1},
+#define WM_ROW_BOOLEAN(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
+    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 0},
+static const Row rows[] = {WM_REALS(WM_ROW_REAL) WM_BOOLEANS(WM_ROW_BOOLEAN)};
+
+static const struct {
+    const char *state, *derivative;
+} states[] = {
+#define WM_STATE_ROW(STATE, DERIVATIVE) {STATE, DERIVATIVE},
+    WM_STATES(WM_STATE_ROW)
+#undef WM_STATE_ROW
+};
+
+/* SI base-unit exponents of every unit the table uses. */
+static const struct {
+    const char *name;
+    int kg, m, s, rad;
+} units[] = {{"s", 0, 0, 1, 0},          {"m", 0, 1, 0, 0},         {"kg", 1, 0, 0, 0},
+             {"rad", 0, 0, 0, 1},        {"m/s", 0, 1, -1, 0},      {"rad/s", 0, 0, -1, 1},
+             {"m/s2", 0, 1, -2, 0},      {"rad/s2", 0, 0, -2, 1},   {"N", 1, 1, -2, 0},
+             {"N.m", 1, 2, -2, 0},       {"kg.m2", 1, 2, 0, 0},     {"N.s/m", 1, 0, -1, 0},
+             {"N.m.s/rad", 1, 2, -1, -1}, {"N/m", 1, 0, -2, 0},     {"N.m/rad", 1, 2, -2, -1}};
+
+#define N_ROWS (sizeof rows / sizeof rows[0])
+#define N_UNITS (sizeof units / sizeof units[0])
+#define N_STATES (sizeof states / sizeof states[0])
+
+static int index_of(const char *name) {
+    for (size_t i = 0; i < N_ROWS; i++)
+        if (strcmp(rows[i].name, name) == 0) return (int)i + 1;
+    fprintf(stderr, "gen_model_description: unknown variable '%s' in the table\n", name);
+    return -1;
+}
+
+static void put_escaped(FILE *f, const char *s) {
+    for (; *s; s++) {
+        switch (*s) {
+            case '&': fputs("&amp;", f); break;
+            case '<': fputs("&lt;", f); break;
+            case '>': fputs("&gt;", f); break;
+            case '"': fputs("&quot;", f); break;
+            default: fputc(*s, f);
+        }
+    }
+}
+
+/* A space-separated list of names as the indices ModelStructure wants; 0 on success. */
+static int put_dependencies(FILE *f, const char *deps) {
+    char buf[512];
+    snprintf(buf, sizeof buf, "%s", deps);
+    const char *sep = "";
+    for (char *tok = strtok(buf, " "); tok; tok = strtok(NULL, " ")) {
+        const int idx = index_of(tok);
+        if (idx < 0) return 1;
+        fprintf(f, "%s%d", sep, idx);
+        sep = " ";
+    }
+    return 0;
+}
+
+static const char *derivative_of(const char *name) {
+    for (size_t i = 0; i < N_STATES; i++)
+        if (strcmp(states[i].derivative, name) == 0) return states[i].state;
+    return NULL;
+}
+
+static int unit_used(size_t u) {
+    for (size_t i = 0; i < N_ROWS; i++)
+        if (strcmp(rows[i].unit, units[u].name) == 0) return 1;
+    return 0;
+}
+
+static int has_start(const Row *r) {
+    return strcmp(r->initial, "exact") == 0 || strcmp(r->initial, "approx") == 0 || strcmp(r->causality, "input") == 0;
+}
+
+static int write_variables(FILE *f) {
+    fputs("  <ModelVariables>\n", f);
+    for (size_t i = 0; i < N_ROWS; i++) {
+        const Row *r = &rows[i];
+        fprintf(f, "    <!-- %zu --><ScalarVariable name=\"%s\" valueReference=\"%zu\" causality=\"%s\" variability=\"%s\"", i + 1,
+                r->name, i, r->causality, r->variability);
+        if (strcmp(r->initial, "none") != 0 && strcmp(r->causality, "parameter") != 0)
+            fprintf(f, " initial=\"%s\"", r->initial);
+        fputs(" description=\"", f);
+        put_escaped(f, r->description);
+        fputs("\">\n      ", f);
+        if (r->is_real) {
+            fputs("<Real", f);
+            if (r->unit[0]) fprintf(f, " unit=\"%s\"", r->unit);
+            const char *state = derivative_of(r->name);
+            if (state) {
+                const int idx = index_of(state);
+                if (idx < 0) return 1;
+                fprintf(f, " derivative=\"%d\"", idx);
+            }
+        } else {
+            fputs("<Boolean", f);
+        }
+        if (has_start(r)) fprintf(f, " start=\"%s\"", r->start);
+        fputs("/>\n    </ScalarVariable>\n", f);
+    }
+    fputs("  </ModelVariables>\n", f);
+    return 0;
+}
+
+static int write_structure(FILE *f) {
+    fputs("  <ModelStructure>\n    <Outputs>\n", f);
+    for (size_t i = 0; i < N_ROWS; i++) {
+        if (strcmp(rows[i].causality, "output") != 0) continue;
+        fprintf(f, "      <Unknown index=\"%zu\" dependencies=\"", i + 1);
+        if (put_dependencies(f, rows[i].deps)) return 1;
+        fputs("\"/>\n", f);
+    }
+    fputs("    </Outputs>\n    <Derivatives>\n", f);
+    for (size_t i = 0; i < N_STATES; i++) {
+        const int idx = index_of(states[i].derivative);
+        if (idx < 0) return 1;
+        fprintf(f, "      <Unknown index=\"%d\" dependencies=\"", idx);
+        if (put_dependencies(f, rows[idx - 1].deps)) return 1;
+        fputs("\"/>\n", f);
+    }
+    fputs("    </Derivatives>\n    <InitialUnknowns>\n", f);
+    /* Outputs, calculated parameters, and the states and derivatives, all calculated at initialisation; every
+     * one depends on all the parameters, so the dependencies attribute is left out (FMI 2.0, 2.2.8). */
+    for (size_t i = 0; i < N_ROWS; i++) {
+        const Row *r = &rows[i];
+        const int listed = strcmp(r->causality, "output") == 0 || strcmp(r->causality, "calculatedParameter") == 0 ||
+                           derivative_of(r->name) != NULL;
+        if (listed) fprintf(f, "      <Unknown index=\"%zu\"/>\n", i + 1);
+    }
+    fputs("    </InitialUnknowns>\n  </ModelStructure>\n", f);
+    return 0;
+}
+
+int main(int argc, char **argv) {
+    if (argc != 2) {
+        fprintf(stderr, "usage: %s OUTPUT.xml\n", argv[0]);
+        return 2;
+    }
+    FILE *f = fopen(argv[1], "w");
+    if (!f) {
+        perror(argv[1]);
+        return 1;
+    }
+    char guid[WM_GUID_SIZE];
+    wm_guid(guid);
+    static const char *sources = "      <SourceFiles>\n        <File name=\"model.c\"/>\n        <File name=\"variables.c\"/>\n"
+                                 "        <File name=\"fmi2.c\"/>\n      </SourceFiles>\n";
+    static const char *caps = "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" "
+                              "providesDirectionalDerivative=\"true\"";
+    fprintf(f,
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<fmiModelDescription fmiVersion=\"2.0\" modelName=\"WallMo\" guid=\"%s\"\n"
+            "  description=\"Planar 3-joint arm of the WallMo wall-mounting robot (Sloth and Pedersen, IFAC 2017): "
+            "clamped actuators, end stops, holding torque and tool pose\"\n"
+            "  generationTool=\"WallMo fmu_src\" variableNamingConvention=\"structured\" "
+            "numberOfEventIndicators=\"%d\">\n",
+            guid, WM_NZ);
+    fprintf(f, "  <ModelExchange modelIdentifier=\"WallMo\" %s completedIntegratorStepNotNeeded=\"true\">\n%s"
+               "  </ModelExchange>\n", caps, sources);
+    fprintf(f, "  <CoSimulation modelIdentifier=\"WallMo\" %s canHandleVariableCommunicationStepSize=\"true\">\n%s"
+               "  </CoSimulation>\n", caps, sources);
+    fputs("  <UnitDefinitions>\n", f);
+    for (size_t u = 0; u < N_UNITS; u++) {
+        if (!unit_used(u)) continue;
+        fprintf(f, "    <Unit name=\"%s\"><BaseUnit", units[u].name);
+        if (units[u].kg) fprintf(f, " kg=\"%d\"", units[u].kg);
+        if (units[u].m) fprintf(f, " m=\"%d\"", units[u].m);
+        if (units[u].s) fprintf(f, " s=\"%d\"", units[u].s);
+        if (units[u].rad) fprintf(f, " rad=\"%d\"", units[u].rad);
+        fputs("/></Unit>\n", f);
+    }
+    fputs("  </UnitDefinitions>\n", f);
+    fputs("  <LogCategories>\n"
+          "    <Category name=\"logEvents\" description=\"Events: saturation and end-stop changes, mode changes\"/>\n"
+          "    <Category name=\"logStatusWarning\" description=\"Calls that return fmi2Warning\"/>\n"
+          "    <Category name=\"logStatusError\" description=\"Calls that return fmi2Error: wrong state, bad arguments\"/>\n"
+          "    <Category name=\"logCalls\" description=\"Every FMI call with its arguments\"/>\n"
+          "  </LogCategories>\n",
+          f);
+    fputs("  <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"1e-4\"/>\n", f);
+    for (size_t i = 0; i < N_ROWS; i++) {
+        if (rows[i].unit[0] == '\0') continue;
+        int found = 0;
+        for (size_t u = 0; u < N_UNITS; u++) found |= strcmp(rows[i].unit, units[u].name) == 0;
+        if (!found) {
+            fprintf(stderr, "gen_model_description: unit '%s' of %s has no base-unit entry\n", rows[i].unit,
+                    rows[i].name);
+            fclose(f);
+            return 1;
+        }
+    }
+    if (write_variables(f) || write_structure(f)) {
+        fclose(f);
+        return 1;
+    }
+    fputs("</fmiModelDescription>\n", f);
+    return fclose(f) == 0 ? 0 : 1;
+}
