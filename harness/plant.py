@@ -27,7 +27,6 @@ from fmpy.fmi2 import (
     fmi2Real,
     fmi2ValueReference,
 )
-from fmpy.logging import addLoggerProxy
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 FMU_ENV = "WALLMO_FMU"
@@ -87,18 +86,23 @@ _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 
 
 def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
-    """FMI 2.0 callbacks whose logger hands each formatted message to ``sink``; keep the result alive as long
-    as the instance."""
+    """FMI 2.0 callbacks of one instance whose logger hands each message to ``sink``; keep the result alive as
+    long as the instance.
+
+    The WallMo FMU passes every message as a format without arguments, its '%' doubled (fmu_src/fmi2.c), so the
+    logger undoes the doubling itself.  fmpy's C logger proxy is not used: it keeps one process-wide target,
+    which would send every instance's messages to the newest one and call a freed callback once that is gone.
+    """
 
     def logger(env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        sink(f"[{label}] {category.decode(errors='replace')}: {message.decode(errors='replace')}")
+        text = message.decode(errors="replace").replace("%%", "%")
+        sink(f"[{label}] {category.decode(errors='replace')}: {text}")
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    addLoggerProxy(ctypes.byref(callbacks))
     return callbacks
 
 
