@@ -28,7 +28,7 @@ if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
 endif()
 
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-  set(WALLMO_WARNINGS -Wall -Wextra -Werror)
+  set(WALLMO_WARNINGS -Wall -Wextra -Wpedantic -Werror)
 endif()
 
 option(WALLMO_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)

@@ -92,7 +92,7 @@ static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > 
 
 /* Solve M y = r for the symmetric positive definite 3x3 M by Cholesky: the arm's M is positive definite for
  * every physical parameter set (wm_check_parameters), so no pivoting is needed. */
-static void solve_spd(const double M[WM_NQ][WM_NQ], const double r[WM_NQ], double y[WM_NQ]) {
+static void solve_spd(double M[WM_NQ][WM_NQ], const double r[WM_NQ], double y[WM_NQ]) {
     const double l11 = sqrt(M[0][0]);
     const double l21 = M[1][0] / l11;
     const double l31 = M[2][0] / l11;
