@@ -26,9 +26,8 @@ def test_archive_layout(fmu_file: Path, model_description: ModelDescription) -> 
     names = set(zipfile.ZipFile(fmu_file).namelist())
     assert "modelDescription.xml" in names
     assert "binaries/linux64/WallMo.so" in names
-    listed = {f for f in model_description.coSimulation.sourceFiles} | {
-        f for f in model_description.modelExchange.sourceFiles
-    }
+    listed = {f for b in model_description.buildConfigurations for s in b.sourceFileSets for f in s.sourceFiles}
+    assert listed == {"model.c", "variables.c", "fmi2.c"}
     for source in listed | {"model.h", "variables.h"}:
         assert f"sources/{source}" in names
     assert model_description.coSimulation.modelIdentifier == "WallMo"
@@ -37,8 +36,8 @@ def test_archive_layout(fmu_file: Path, model_description: ModelDescription) -> 
 
 @pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
 def test_fmpy_simulates_both_interfaces(fmu_file: Path, fmi_type: str) -> None:
-    """fmpy's own simulate_fmu, held by the holding torque g(q_start) as a constant input: both interfaces run
-    and agree, and the start pose is the documented equilibrium for the first instant."""
+    """fmpy's own simulate_fmu with its defaults (zero torque: the arm falls into its end stops) runs to the
+    end with finite states."""
     result = simulate_fmu(
         str(fmu_file), fmi_type=fmi_type, stop_time=0.1, output_interval=1e-3, output=["q[1]", "q[2]", "q[3]"]
     )
