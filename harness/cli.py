@@ -39,6 +39,13 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from . import bench
+
+    print(bench.report(quick=args.quick))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="wallmo", description=__doc__)
@@ -54,6 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--duration", type=float, default=2.0, help="seconds (default: 2)")
     demo.add_argument("--step", type=float, default=1e-3, help="communication step in s (default: 1e-3)")
     demo.set_defaults(func=_demo)
+
+    bench = sub.add_parser("bench", help="benchmarks of the plant FMU (medians, printed)")
+    bench.add_argument("--quick", action="store_true", help="a short smoke run")
+    bench.set_defaults(func=_bench)
     return parser
 
 
