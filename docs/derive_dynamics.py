@@ -90,7 +90,11 @@ def main() -> int:
     big_a = i1 + i2 + i3 + m1 * lc1**2 + m2 * lc2**2 + m3t * (a2**2 + lc3**2)
     m_doc = sp.Matrix(
         [
-            [big_a + (m2 + m3t) * q[1] ** 2 + 2 * m2 * lc2 * q[1] + 2 * k * u, m3t * a2 - k * s3, i3 + m3t * lc3**2 + k * u],
+            [
+                big_a + (m2 + m3t) * q[1] ** 2 + 2 * m2 * lc2 * q[1] + 2 * k * u,
+                m3t * a2 - k * s3,
+                i3 + m3t * lc3**2 + k * u,
+            ],
             [m3t * a2 - k * s3, m2 + m3t, -k * s3],
             [i3 + m3t * lc3**2 + k * u, -k * s3, i3 + m3t * lc3**2],
         ]
