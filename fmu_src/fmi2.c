@@ -101,15 +101,14 @@ static void log_to(Instance *c, LogCategory cat, fmi2Status status, const char *
     va_end(ap);
 }
 
-/* Log an error and enter the error state; returns fmi2Error for `return fail(...)`. */
+/* Log an error and enter the error state; returns fmi2Error for `return fail(...)`.  An error reaches the
+ * logger whatever the debug-logging categories say: FMI 2.0 (2.1.3) promises a message with every fmi2Error. */
 static fmi2Status fail(Instance *c, const char *fmt, ...) {
     c->state = Error;
-    if (c->log_on[LOG_ERROR]) {
-        va_list ap;
-        va_start(ap, fmt);
-        vlog(&c->cb, c->name, fmi2Error, log_category_names[LOG_ERROR], fmt, ap);
-        va_end(ap);
-    }
+    va_list ap;
+    va_start(ap, fmt);
+    vlog(&c->cb, c->name, fmi2Error, log_category_names[LOG_ERROR], fmt, ap);
+    va_end(ap);
     return fmi2Error;
 }
 
@@ -197,6 +196,13 @@ static void log_without_instance(const fmi2CallbackFunctions *cb, const char *na
     va_end(ap);
 }
 
+static bool has_visible_character(const char *s) {
+    if (!s) return false;
+    for (; *s; s++)
+        if (*s != ' ' && *s != '\t' && *s != '\n' && *s != '\r' && *s != '\v' && *s != '\f') return true;
+    return false;
+}
+
 /* ---------------------------------------------------------------- common functions */
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
@@ -216,7 +222,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (!functions->allocateMemory || !functions->freeMemory) {
         REJECT("fmi2Instantiate: the callback functions allocateMemory and freeMemory are required");
     }
-    if (!instanceName || !instanceName[0]) REJECT("fmi2Instantiate: instanceName must be a non-empty string");
+    if (!has_visible_character(instanceName))
+        REJECT("fmi2Instantiate: instanceName must be non-empty, with a character that is not white space");
     if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation)
         REJECT("fmi2Instantiate: unknown fmuType %d", (int)fmuType);
     char guid[WM_GUID_SIZE];
@@ -413,9 +420,12 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
     return fmi2OK;
 }
 
+/* In Continuous-Time Mode only continuous Real inputs may change (FMI 2.0 table 3.2.3). */
+#define SET_DISCRETE_STATES (Instantiated | InitializationMode | EventMode | StepComplete)
+
 fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    BEGIN("fmi2SetBoolean", SET_STATES, BOTH);
+    BEGIN("fmi2SetBoolean", SET_DISCRETE_STATES, BOTH);
     CHECK_ARRAYS("fmi2SetBoolean", nvr, value);
     for (size_t i = 0; i < nvr; i++) {
         REQUIRE(boolean_ptr(&c->model, vr[i]), "fmi2SetBoolean: %u is not the value reference of a Boolean",
@@ -427,7 +437,7 @@ fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[]
 
 fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    BEGIN("fmi2SetInteger", SET_STATES, BOTH);
+    BEGIN("fmi2SetInteger", SET_DISCRETE_STATES, BOTH);
     CHECK_ARRAYS("fmi2SetInteger", nvr, value);
     REQUIRE(nvr == 0, "fmi2SetInteger: %u is not the value reference of an Integer (the FMU has none)",
             (unsigned)vr[0]);
@@ -436,7 +446,7 @@ fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[]
 
 fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
-    BEGIN("fmi2SetString", SET_STATES, BOTH);
+    BEGIN("fmi2SetString", SET_DISCRETE_STATES, BOTH);
     CHECK_ARRAYS("fmi2SetString", nvr, value);
     REQUIRE(nvr == 0, "fmi2SetString: %u is not the value reference of a String (the FMU has none)",
             (unsigned)vr[0]);
@@ -454,7 +464,10 @@ typedef struct {
     uint32_t size;
     uint64_t checksum;
     uint32_t machine_state;
+    uint32_t fmu_type;
+    uint32_t stop_time_defined;
     uint32_t reserved;
+    double stop_time;
     double reals[WM_N_REALS];
 } SerializedState;
 
@@ -471,6 +484,9 @@ static void capture(Instance *c, SerializedState *s) {
     s->magic = STATE_MAGIC;
     s->size = (uint32_t)sizeof *s;
     s->machine_state = (uint32_t)c->state;
+    s->fmu_type = (uint32_t)c->type;
+    s->stop_time_defined = c->stop_time_defined ? 1u : 0u;
+    s->stop_time = c->stop_time;
     for (fmi2ValueReference vr = 0; vr < WM_N_REALS; vr++) s->reals[vr] = *real_ptr(&c->model, vr);
     s->checksum = checksum_of(s);
 }
@@ -480,9 +496,22 @@ static bool valid_state(Instance *c, const char *function, const SerializedState
         fail(c, "%s: the bytes are not an FMU state of this FMU (wrong header or checksum)", function);
         return false;
     }
+    if (s->fmu_type != (uint32_t)c->type) {
+        fail(c, "%s: the FMU state is of a %s instance, this one is %s", function,
+             s->fmu_type == ME ? "Model Exchange" : "Co-Simulation", c->type == ME ? "Model Exchange" : "Co-Simulation");
+        return false;
+    }
     const uint32_t m = s->machine_state;
-    if (m == 0 || (m & (m - 1)) != 0 || !(m & ANY_STATE)) {
+    const uint32_t possible = c->type == ME ? (Instantiated | InitializationMode | EventMode | ContinuousTimeMode |
+                                               Terminated | Error)
+                                            : (Instantiated | InitializationMode | StepComplete | StepFailed |
+                                               StepCanceled | Terminated | Error);
+    if (m == 0 || (m & (m - 1)) != 0 || !(m & possible)) {
         fail(c, "%s: the FMU state holds an unknown machine state %u", function, (unsigned)m);
+        return false;
+    }
+    if (s->stop_time_defined > 1u || (s->stop_time_defined && !isfinite(s->stop_time))) {
+        fail(c, "%s: the FMU state holds an invalid stop time", function);
         return false;
     }
     return true;
@@ -508,11 +537,18 @@ fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     if (!valid_state(c, "fmi2SetFMUstate", s)) return fmi2Error;
     WmModel restored = c->model;
     for (fmi2ValueReference vr = 0; vr < WM_N_REALS; vr++) *real_ptr(&restored, vr) = s->reals[vr];
+    const MachineState restored_state = (MachineState)s->machine_state;
+    /* Before initialisation ends the parameters may be half-set; they are checked when it does. */
     char msg[256];
-    REQUIRE(wm_check_parameters(&restored, msg, sizeof msg), "fmi2SetFMUstate: the FMU state is invalid: %s", msg);
+    REQUIRE((restored_state & (Instantiated | InitializationMode)) || wm_check_parameters(&restored, msg, sizeof msg),
+            "fmi2SetFMUstate: the FMU state is invalid: %s", msg);
+    for (fmi2ValueReference vr = 0; vr < WM_N_REALS; vr++)
+        REQUIRE(isfinite(s->reals[vr]), "fmi2SetFMUstate: %s in the FMU state is not a finite number", name_of[vr]);
     c->model = restored;
     wm_calculate_parameters(&c->model);
-    c->state = (MachineState)s->machine_state;
+    c->state = restored_state;
+    c->stop_time_defined = s->stop_time_defined != 0;
+    c->stop_time = s->stop_time;
     c->outputs_stale = true;
     c->initial_stale = (c->state & (Instantiated | InitializationMode)) != 0;
     return fmi2OK;
@@ -705,7 +741,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
             "fmi2DoStep: currentCommunicationPoint %.17g is not the FMU's time %.17g", currentCommunicationPoint,
             m->time);
     const double end = currentCommunicationPoint + communicationStepSize;
-    REQUIRE(!c->stop_time_defined || end <= c->stop_time * (1.0 + 1e-12) + 1e-12,
+    REQUIRE(!c->stop_time_defined || end <= c->stop_time + 1e-12 * (1.0 + fabs(c->stop_time)),
             "fmi2DoStep: the step to %.17g goes past the stop time %.17g", end, c->stop_time);
     REQUIRE(wm_substeps(&m->p, communicationStepSize) <= MAX_SUBSTEPS,
             "fmi2DoStep: a step of %g s takes more than %g substeps of h_int = %g s", communicationStepSize,
