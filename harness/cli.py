@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import openloop
-from .plant import FMUCallError, Plant, fmu_path
+from .generators import GENERATORS
+from .plant import FMUCallError, fmu_path
+from .scenario import Scenario, ScenarioError, list_shipped, shipped
 
 
 def _fmu_export(args: argparse.Namespace) -> int:
@@ -25,18 +26,65 @@ def _fmu_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _demo(args: argparse.Namespace) -> int:
+def _scenario(name_or_path: str) -> Scenario:
+    path = Path(name_or_path)
+    if not path.is_file():
+        if name_or_path not in list_shipped():
+            raise ScenarioError(f"{name_or_path}: no such file or shipped scenario ({', '.join(list_shipped())})")
+        path = shipped(name_or_path)
+    return Scenario.load(path)
+
+
+def _summary(rec, scenario: Scenario) -> str:
+    sat = rec.data[:, -3:].any(axis=1)
+    s_end = rec["s"][-1]
+    target = scenario.target(len(rec.segments) - 1)
+    reached = ""
+    if target is not None:
+        reached = f", target {target:g} {'reached' if abs(s_end - target) < 5e-4 else 'not reached'}"
+    return (
+        f"max path deviation {1e3 * rec.deviation.max():.3f} mm, max orientation error "
+        f"{1e3 * np.abs(rec.orientation_error).max():.3f} mrad, saturated {100 * sat.mean():.0f} % of steps, "
+        f"s at the end {s_end:.4f}{reached}"
+    )
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .master import run_scenario
+    from .plots import plot_run
+
+    scenario = _scenario(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    with Plant() as plant:
-        run = openloop.hold_and_wiggle(plant, duration=args.duration, step=args.step)
-    openloop.write_csv(run, out / "openloop.csv")
-    openloop.plot(run, out / "openloop.png")
-    q = run.real[:, 0:3]
-    print(f"open-loop run of {args.duration} s at step {args.step} s: {len(run.t)} samples")
-    print("joint excursion (max - min): " + ", ".join(f"q{i + 1} {np.ptp(q[:, i]):.4g}" for i in range(3)))
-    print(f"wrote {out / 'openloop.csv'} and {out / 'openloop.png'}")
+    rule = args.generator or scenario.generator
+    rec = run_scenario(scenario, rule=rule, progress=not args.quiet, realtime=args.realtime)
+    stem = f"{scenario.name}_{rule}"
+    rec.write_csv(out / f"{stem}.csv")
+    plot_run(rec, scenario.resolved_model_description(), out / f"{stem}.png", title=f"{scenario.name}: {rule}")
+    print(f"{scenario.name} ({rule}): {_summary(rec, scenario)}")
+    print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}")
     return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .master import run_scenario
+
+    scenario = _scenario(args.scenario)
+    print("| generator | max deviation [mm] | max orientation error [mrad] | saturated steps | s at the end |")
+    print("|---|---|---|---|---|")
+    for rule in GENERATORS:
+        rec = run_scenario(scenario, rule=rule, progress=False)
+        sat = rec.data[:, -3:].any(axis=1)
+        print(
+            f"| {rule} | {1e3 * rec.deviation.max():.3f} | {1e3 * np.abs(rec.orientation_error).max():.3f} | "
+            f"{100 * sat.mean():.0f} % | {rec['s'][-1]:.4f} |"
+        )
+    return 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    args.scenario, args.generator, args.realtime = "lift", None, False
+    return _run(args)
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -56,10 +104,21 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("path", help="file (.fmu) or folder to write to")
     export.set_defaults(func=_fmu_export)
 
-    demo = sub.add_parser("demo", help="open-loop run of the arm: CSV and plot")
+    run = sub.add_parser("run", help="co-simulate a scenario: CSV and plot")
+    run.add_argument("scenario", help=f"a scenario TOML file or a shipped one ({', '.join(list_shipped())})")
+    run.add_argument("--generator", choices=GENERATORS, help="override the scenario's generator")
+    run.add_argument("--out", default="out", help="output folder (default: out)")
+    run.add_argument("--realtime", action="store_true", help="pace the run at wall-clock speed")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_run)
+
+    compare = sub.add_parser("compare", help="run a scenario with every generator and print a table")
+    compare.add_argument("scenario", help="a scenario TOML file or a shipped one")
+    compare.set_defaults(func=_compare)
+
+    demo = sub.add_parser("demo", help="the paper's Lift experiment with the saturation-aware generator")
     demo.add_argument("--out", default="out", help="output folder (default: out)")
-    demo.add_argument("--duration", type=float, default=2.0, help="seconds (default: 2)")
-    demo.add_argument("--step", type=float, default=1e-3, help="communication step in s (default: 1e-3)")
+    demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
 
     bench = sub.add_parser("bench", help="benchmarks of the plant FMU (medians, printed)")

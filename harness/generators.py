@@ -1,0 +1,214 @@
+"""Path-parameter generation: the nominal reference of Fig. 6 and the saturation-aware rule of eqs. (6)-(10).
+
+Each generator turns the joystick alpha (and, when saturation-aware, the measured joints and the FMU's
+saturation flags) into the path parameter s and its rate sd once per communication step; the primitive then
+gives x_ref = beta(s) and xd_ref = dbeta/ds sd (Section 5.1).
+
+Three rules, selectable by name:
+
+* ``nominal`` (Fig. 6): sd = alpha s_bar, s its integral.  Blind to the actuators.
+* ``paper`` (eqs. 6-10 as printed): while a joint is saturated, the slowest of alpha s_bar and the path speeds
+  implied by the saturated joints, sd_i = dgamma_i/dq_i qd_i (eq. 7), sets the path: i* = argmin sd_i (eq. 6),
+  s = gamma_i*(q_i*) and sd = sd_i* (eqs. 8, 10); once no joint is saturated, s integrates alpha s_bar again from
+  the last value the saturated joint gave (eqs. 8-9).
+* ``repaired`` (ours, the default; docs/trajectory_generation.md gives the experiments behind each piece).  Eq. (6)
+  only handles a saturated joint that is *slower* than asked; the repaired rule also handles one that is
+  *faster* (it cannot brake: the operator let go, or the target is near), picks by the direction of motion
+  (so alpha < 0 is the mirror image of alpha > 0), and keeps sd continuous:
+
+  1. requested speed sd_req = alpha s_bar, limited by a braking envelope toward the ends of the range,
+     |sd_req| <= sqrt(2 a_brake |s_target - s|), so the path can stop at s_max / s_min at a_brake;
+  2. bumpless joystick speed sd_cmd: sd_req reached from the last sd at a rate of at most a_rate (no jump of
+     the feedforward when a joint releases the path or the operator steps alpha);
+  3. direction of motion d = sign(sd_cmd), or sign(last sd) when sd_cmd = 0;
+  4. each saturated joint i that parameterizes the path gives sd_i (eq. 7).  A joint with d sd_i < d sd_cmd
+     *lags*, one with d sd_i > d sd_cmd *overruns*.  While the path accelerates or cruises the slowest lagging
+     joint (argmin d sd_i, eq. 6 in the direction of motion) sets the path; while it brakes (d sd_cmd below
+     d times the last sd) the fastest overrunning joint (argmax d sd_i) does; if only the other kind exists, that
+     one does.  With d = 0 (at rest, nothing asked) only a saturated joint that moves (|sd_i| > v_rest) can
+     set the path - the arm is being pushed and the path goes where the joint is.
+  5. the joint i* that sets the path gives s = gamma_i*(q_i*) and sd = sd_i* (eqs. 8, 10); otherwise s
+     integrates sd_cmd (eq. 8).  Once every joint is free and alpha = 0 the rate limit brings sd to 0: no runaway.
+
+All three honour an optional range [s_min, s_max] of the primitive (a target the path stops at).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .primitives import NotParameterizableError, OffPathError, Primitive
+
+GENERATORS = ("nominal", "paper", "repaired")
+
+A_BRAKE = 2.0
+"""Default deceleration of the repaired rule's braking envelope toward a target (m/s^2 for Move and Lift,
+rad/s^2 for Slide)."""
+A_RATE = 8.0
+"""Default largest rate of change of the repaired rule's joystick speed sd_cmd (bumpless transfer)."""
+
+
+
+@dataclass
+class PathState:
+    """What a generator hands on each step: s, sd and i* (0: the joystick sets the speed, 1-3: that joint)."""
+
+    s: float = 0.0
+    sd: float = 0.0
+    i_star: int = 0
+
+
+class PathGenerator:
+    """One primitive's path parameter over a run, stepped once per communication step h."""
+
+    def __init__(
+        self,
+        rule: str,
+        primitive: Primitive,
+        s_bar: float,
+        h: float,
+        s_range: tuple[float, float] = (-math.inf, math.inf),
+        a_brake: float = A_BRAKE,
+        a_rate: float = A_RATE,
+    ) -> None:
+        """``a_brake`` and ``a_rate`` (units of s per s^2) tune the repaired rule (module docstring, steps 1 and
+        2); the nominal and paper rules ignore them."""
+        if rule not in GENERATORS:
+            raise ValueError(f"unknown generator {rule!r}; choose one of {', '.join(GENERATORS)}")
+        if not (s_bar > 0.0 and math.isfinite(s_bar)):
+            raise ValueError(f"s_bar = {s_bar!r} must be a positive number")
+        if not (s_range[0] <= 0.0 <= s_range[1]):
+            raise ValueError(f"the path range {s_range!r} must contain the start s = 0")
+        for name, v in (("a_brake", a_brake), ("a_rate", a_rate)):
+            if not (v > 0.0 and math.isfinite(v)):
+                raise ValueError(f"{name} = {v!r} must be a positive number")
+        self.a_brake = a_brake
+        self.a_rate = a_rate
+        self.rule = rule
+        self.primitive = primitive
+        self.s_bar = s_bar
+        self.h = h
+        self.s_min, self.s_max = s_range
+        self.state = PathState()
+        self._last_qd: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        # Joints that cannot parameterize this primitive (dq_i/ds = 0) never set its speed.
+        self._joints = primitive.parameterizing_joints
+
+    def _clip(self, s: float, sd: float) -> tuple[float, float]:
+        if s >= self.s_max:
+            return self.s_max, min(sd, 0.0)
+        if s <= self.s_min:
+            return self.s_min, max(sd, 0.0)
+        return s, sd
+
+    def _joint_speeds(self, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]) -> list:
+        """(sd_i, i, q_i) for every saturated joint that parameterizes the path (eq. 7)."""
+        out = []
+        prim = self.primitive
+        for i in self._joints:
+            if saturated[i - 1]:
+                try:
+                    out.append((prim.dgamma_dq(i, q[i - 1]) * qd[i - 1], i, q[i - 1]))
+                except (NotParameterizableError, OffPathError):
+                    # Joint i has left the branch of gamma_i through the start (or stands at its turning
+                    # point): it cannot tell where on the path the tool is, so it cannot set the speed.
+                    continue
+        return out
+
+    def requested_speed(self, alpha: float, s: float) -> float:
+        """Step 1 of the repaired rule: alpha s_bar inside the braking envelope |sd| <= sqrt(2 a_brake d) of the
+        distance d to the end of the range ahead (a path beyond an end is sent back toward it)."""
+        sd = alpha * self.s_bar
+        if math.isfinite(self.s_max):
+            sd = min(sd, math.copysign(self._envelope(abs(self.s_max - s)), self.s_max - s))
+        if math.isfinite(self.s_min):
+            sd = max(sd, -math.copysign(self._envelope(abs(s - self.s_min)), s - self.s_min))
+        return sd
+
+    def _envelope(self, d: float) -> float:
+        """sqrt(2 a_brake d), and at most d / h so the last step lands on the end instead of chattering over it."""
+        return min(math.sqrt(2.0 * self.a_brake * d), d / self.h)
+
+    @staticmethod
+    def select(
+        candidates: Sequence[tuple[float, float, int, float]], sd_cmd: float, sd_last: float
+    ) -> tuple[float, float, int, float] | None:
+        """Steps 3-4 of the repaired rule on the candidates (sd_i, sdd_i, i, q_i) of eq. (7) (sdd_i: the joint's
+        acceleration in path units): the saturated joint that sets the path, or None for the joystick.
+
+        With d the direction of motion, a joint *lags* if d sd_i < d sd_cmd (eq. 6 in the direction of motion:
+        the slowest lagging joint wins) and *overruns* if d sd_i > d sd_cmd while it decelerates, d sdd_i < 0 (it
+        brakes at its bound and still cannot slow down as asked: the fastest overrunning joint wins).  A
+        saturated joint that is faster than asked and still speeding up is pushing at its bound in the direction
+        of motion; it gets the joystick's speed, which tells it to slow down (as eq. 6 does).
+        """
+        lead = sd_cmd if sd_cmd != 0.0 else sd_last
+        d = 1.0 if lead > 0.0 else (-1.0 if lead < 0.0 else 0.0)
+        if d == 0.0 or not candidates:
+            return None
+        lagging = [c for c in candidates if d * c[0] < d * sd_cmd]
+        if lagging:
+            return min(lagging, key=lambda c: d * c[0])
+        overrunning = [c for c in candidates if d * c[0] > d * sd_cmd and d * c[1] < 0.0]
+        if overrunning:
+            return max(overrunning, key=lambda c: d * c[0])
+        return None
+
+    def _repaired(
+        self, st: PathState, alpha: float, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]
+    ) -> None:
+        sd_last = st.sd
+        sd_req = self.requested_speed(alpha, st.s)
+        dv = self.a_rate * self.h
+        # Bumpless: the joystick's speed starts from the path's last speed (a joint's, after a joint set the
+        # path) and reaches the request at a_rate at most.
+        sd_cmd = min(max(sd_req, sd_last - dv), sd_last + dv)
+        last_qd = self._last_qd
+        self._last_qd = (qd[0], qd[1], qd[2])
+        candidates = []
+        if any(saturated):
+            for v, i, qi in self._joint_speeds(q, qd, saturated):
+                g = v / qd[i - 1] if qd[i - 1] != 0.0 else 0.0
+                candidates.append((v, g * (qd[i - 1] - last_qd[i - 1]) / self.h, i, qi))
+        # Lagging and overrunning are judged against the operator's request, not against the ramp: the ramp
+        # starts from the followed joint's own speed and would make every joint look on time.
+        pick = self.select(candidates, sd_req, sd_last)
+        if pick is None:
+            st.i_star = 0
+            st.sd = sd_cmd
+        else:
+            st.sd, _, st.i_star, q_star = pick
+            st.s = self.primitive.gamma(st.i_star, q_star)  # eq. (8) at t*
+        st.s, st.sd = self._clip(st.s, st.sd)
+
+    def step(
+        self, alpha: float, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]
+    ) -> tuple[float, float, int]:
+        """(s, sd, i*) for this step's reference; advances the integral of eq. (8) by one step h."""
+        st = self.state
+        if self.rule == "repaired":
+            self._repaired(st, alpha, q, qd, saturated)
+            out = (st.s, st.sd, st.i_star)
+            st.s += self.h * st.sd
+            return out
+        sd0 = alpha * self.s_bar
+        candidates = self._joint_speeds(q, qd, saturated) if self.rule == "paper" and any(saturated) else ()
+        if not candidates:
+            st.i_star = 0
+            st.sd = sd0
+        elif self.rule == "paper":
+            sd_star, i_star, q_star = min(candidates)  # eq. (7)
+            if sd_star < sd0:  # eq. (6): the argmin over I_sat, the joystick being i = 0
+                st.i_star = i_star
+                st.s = self.primitive.gamma(i_star, q_star)  # eq. (8) at t*
+                st.sd = sd_star  # eq. (10)
+            else:
+                st.i_star = 0
+                st.sd = sd0
+        st.s, st.sd = self._clip(st.s, st.sd)
+        # The reference of this step uses s; the next step starts from s + h sd (eq. 8's integral).
+        out = (st.s, st.sd, st.i_star)
+        st.s += self.h * st.sd
+        return out

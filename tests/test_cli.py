@@ -1,0 +1,33 @@
+"""The wallmo command: run, compare and demo write what they promise and refuse bad input clearly."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from harness.cli import main as wallmo
+
+
+def test_run_writes_csv_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert wallmo(["run", "lift", "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "target 0.3 reached" in out
+    rows = list(csv.DictReader((tmp_path / "lift_repaired.csv").open()))
+    assert len(rows) == 20000
+    assert max(float(r["deviation"]) for r in rows) < 1.5e-3
+    assert (tmp_path / "lift_repaired.png").stat().st_size > 10_000
+
+
+def test_compare_prints_a_row_per_generator(capsys: pytest.CaptureFixture[str]) -> None:
+    assert wallmo(["compare", "lift"]) == 0
+    table = capsys.readouterr().out.splitlines()
+    rows = {line.split("|")[1].strip(): float(line.split("|")[2]) for line in table[2:]}
+    assert set(rows) == {"nominal", "paper", "repaired"}
+    assert rows["nominal"] > 5.0 > 1.5 > rows["repaired"]
+
+
+def test_unknown_scenario_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert wallmo(["run", "no_such_scenario"]) == 1
+    assert "no such file or shipped scenario" in capsys.readouterr().err

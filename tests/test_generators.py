@@ -1,0 +1,136 @@
+"""Path generators: the paper's eqs. (6)-(10) as printed, our repaired rule, and the Lift acceptance run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from harness.generators import PathGenerator
+from harness.master import Recording
+
+
+class Identity:
+    """A synthetic primitive: every joint parameterizes the path with gamma_i(q) = q (dgamma/dq = 1)."""
+
+    parameterizing_joints = (1, 2, 3)
+
+    def gamma(self, i: int, q: float) -> float:
+        return q
+
+    def dgamma_dq(self, i: int, q: float) -> float:
+        return 1.0
+
+
+H = 1e-3
+FREE = (False, False, False)
+
+
+def gen(rule: str, s_range: tuple[float, float] = (-math.inf, math.inf), **kw: float) -> PathGenerator:
+    return PathGenerator(rule, Identity(), 1.0, H, s_range, **kw)  # type: ignore[arg-type]
+
+
+def test_paper_argmin_picks_slow_joint_eq6() -> None:
+    g = gen("paper")
+    s, sd, i = g.step(1.0, (0.2, 0.0, 0.0), (0.3, 0.0, 0.0), (True, False, False))
+    assert (s, sd, i) == (0.2, 0.3, 1)  # eqs. (8), (10): s = gamma_1(q_1), sd = sd_1
+
+
+def test_paper_ignores_braking_saturation() -> None:
+    """A saturated joint faster than asked (it cannot brake) loses eq. (6)'s argmin to i = 0: the failure."""
+    g = gen("paper")
+    _, sd, i = g.step(0.0, (0.2, 0.0, 0.0), (0.8, 0.0, 0.0), (True, False, False))
+    assert (sd, i) == (0.0, 0)
+
+
+def test_paper_alpha_negative_picks_fastest_backward_joint() -> None:
+    g = gen("paper")
+    _, sd, i = g.step(-0.5, (0.0, 0.0, 0.0), (-0.1, -0.9, 0.0), (True, True, False))
+    assert (sd, i) == (-0.9, 2)  # faster than the -0.5 asked: eq. (6) as printed
+
+
+def test_repaired_direction_aware_for_negative_alpha() -> None:
+    g = gen("repaired")
+    g.state.sd = -0.5
+    _, sd, i = g.step(-0.5, (0.0, 0.0, 0.0), (-0.1, -0.9, 0.0), (True, True, False))
+    assert (sd, i) == (-0.1, 1)  # the slowest in the direction of motion
+
+
+def test_repaired_follows_overrunning_braking_joint() -> None:
+    """Operator lets go while joint 1 is saturated braking (decelerating) and still moving: the path follows it."""
+    g = gen("repaired")
+    g.state.sd = 0.8
+    g._last_qd = (0.81, 0.0, 0.0)  # decelerating
+    s, sd, i = g.step(0.0, (0.25, 0.0, 0.0), (0.8, 0.0, 0.0), (True, False, False))
+    assert (s, sd, i) == (0.25, 0.8, 1)
+
+
+def test_repaired_does_not_follow_joint_speeding_past_request() -> None:
+    g = gen("repaired")
+    g.state.sd = 0.9
+    g._last_qd = (0.95, 0.0, 0.0)  # accelerating past the request of 0.9
+    _, sd, i = g.step(0.9, (0.1, 0.0, 0.0), (1.0, 0.0, 0.0), (True, False, False))
+    assert i == 0 and sd <= 0.9 + 1e-12
+
+
+def test_repaired_no_runaway_after_release() -> None:
+    """alpha = 0 with the joints free: sd falls to 0 at a_rate and stays there."""
+    g = gen("repaired", a_rate=10.0)
+    g.state.sd = 1.0
+    sds = [g.step(0.0, (0.0,) * 3, (0.0,) * 3, FREE)[1] for _ in range(300)]
+    assert max(abs(np.diff(sds))) <= 10.0 * H + 1e-12
+    assert sds[-1] == 0.0
+
+
+@pytest.mark.parametrize("a_brake", [1.0, 4.0])
+def test_repaired_brakes_smoothly_to_target(a_brake: float) -> None:
+    """|sd| <= sqrt(2 a_brake (s_max - s)): the path stops at s_max without exceeding a_brake (+ rate limit)."""
+    g = gen("repaired", (-1.0, 0.2), a_brake=a_brake, a_rate=50.0)
+    out = [g.step(1.0, (0.0,) * 3, (0.0,) * 3, FREE) for _ in range(2000)]
+    s = np.array([o[0] for o in out])
+    sd = np.array([o[1] for o in out])
+    assert s.max() <= 0.2 and s[-1] == pytest.approx(0.2, abs=1e-4) and abs(sd[-1]) < 1e-3
+    assert np.all(sd <= np.sqrt(2 * a_brake * (0.2 - s)) + 1e-9)
+
+
+# -- closed loop ------------------------------------------------------------------------------------------------
+LIFT_START = (0.6, 0.9, 0.9708)
+LIFT_S_BAR, LIFT_RANGE, LIFT_RAMP, T = 1.0, (-0.3, 0.3), 0.3, 1.0
+
+
+def lift_run(rule: str, payload: float = 80.0) -> Recording:
+    from harness.master import MODES, Control, simulate
+    from harness.plant import Plant
+
+    h = 5e-5
+    n = round(T / h)
+    t = np.arange(n) * h
+    params = {"h_int": h, "m_payload": payload, **{f"q_start[{i + 1}]": LIFT_START[i] for i in range(3)}}
+    with Plant(parameters=params) as p:
+        return simulate(
+            p,
+            Control(rule=rule, s_bar={"lift": LIFT_S_BAR}, s_range={"lift": LIFT_RANGE}),
+            np.full(n, MODES.index("lift")),
+            np.clip(t / LIFT_RAMP, 0.0, 1.0),
+            h,
+        )
+
+
+def test_lift_nominal_leaves_path() -> None:
+    rec = lift_run("nominal")
+    assert rec.data[:, -3:].any()  # an actuator saturates
+    assert rec.deviation.max() > 5e-3
+
+
+def test_lift_paper_fails_at_target() -> None:
+    rec = lift_run("paper")
+    assert rec.deviation.max() > 5e-3
+
+
+@pytest.mark.parametrize("payload", [0.0, 40.0, 80.0])
+def test_lift_repaired_tracks_and_reaches_target(payload: float) -> None:
+    rec = lift_run("repaired", payload)
+    assert rec.deviation.max() < 1.5e-3
+    assert rec["s"][-1] == pytest.approx(LIFT_RANGE[1], abs=5e-4)
+    assert np.abs(rec.data[-1, 15:18]).max() < 1e-2  # at rest at the target
