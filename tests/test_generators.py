@@ -95,26 +95,14 @@ def test_repaired_brakes_smoothly_to_target(a_brake: float) -> None:
 
 
 # -- closed loop ------------------------------------------------------------------------------------------------
-LIFT_START = (0.6, 0.9, 0.9708)
-LIFT_S_BAR, LIFT_RANGE, LIFT_RAMP, T = 1.0, (-0.3, 0.3), 0.3, 1.0
-
-
 def lift_run(rule: str, payload: float = 80.0) -> Recording:
-    from harness.master import MODES, Control, simulate
-    from harness.plant import Plant
+    """The shipped Lift experiment (harness/scenarios/lift.toml) with the glass mass changed in the FMU only."""
+    from harness.master import run_scenario
+    from harness.scenario import Scenario, shipped
 
-    h = 5e-5
-    n = round(T / h)
-    t = np.arange(n) * h
-    params = {"h_int": h, "m_payload": payload, **{f"q_start[{i + 1}]": LIFT_START[i] for i in range(3)}}
-    with Plant(parameters=params) as p:
-        return simulate(
-            p,
-            Control(rule=rule, s_bar={"lift": LIFT_S_BAR}, s_range={"lift": LIFT_RANGE}),
-            np.full(n, MODES.index("lift")),
-            np.clip(t / LIFT_RAMP, 0.0, 1.0),
-            h,
-        )
+    scenario = Scenario.load(shipped("lift"))
+    scenario = scenario.with_overrides(parameters={**scenario.parameters, "m_payload": payload})
+    return run_scenario(scenario, rule=rule)
 
 
 def test_lift_nominal_leaves_path() -> None:
@@ -132,5 +120,5 @@ def test_lift_paper_fails_at_target() -> None:
 def test_lift_repaired_tracks_and_reaches_target(payload: float) -> None:
     rec = lift_run("repaired", payload)
     assert rec.deviation.max() < 1.5e-3
-    assert rec["s"][-1] == pytest.approx(LIFT_RANGE[1], abs=5e-4)
-    assert np.abs(rec.data[-1, 15:18]).max() < 1e-2  # at rest at the target
+    assert rec["s"][-1] == pytest.approx(0.3, abs=5e-4)  # the scenario's target
+    assert max(abs(rec[f"qd{i}"][-1]) for i in (1, 2, 3)) < 1e-2  # at rest at the target
