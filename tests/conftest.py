@@ -8,6 +8,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
+from harness.kinematics import Geometry
 from harness.plant import fmu_path
 
 
@@ -21,3 +22,9 @@ def fmu_file() -> Path:
 def model_description(fmu_file: Path) -> ModelDescription:
     """The FMU's parsed modelDescription.xml."""
     return read_model_description(str(fmu_file))
+
+
+@pytest.fixture(scope="session")
+def geom(model_description: ModelDescription) -> Geometry:
+    """The arm's geometry and joint limits, read from the model description."""
+    return Geometry.from_model_description(model_description)

@@ -7,7 +7,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
 
 from harness.kinematics import (
     Geometry,
@@ -22,20 +21,6 @@ from harness.kinematics import (
     limit_violations,
     wrist_point,
 )
-from harness.plant import fmu_path
-
-# The lead will move these fixtures to tests/conftest.py.
-
-
-@pytest.fixture(scope="module")
-def model_description():
-    """The FMU's model description, the single source of the parameter values."""
-    return read_model_description(str(fmu_path()))
-
-
-@pytest.fixture(scope="module")
-def geom(model_description) -> Geometry:
-    return Geometry.from_model_description(model_description)
 
 
 def joint_samples(geom: Geometry, n: int, seed: int = 0) -> list[tuple[float, float, float]]:

@@ -6,10 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
 
 from harness.kinematics import Geometry, OutOfReach, forward, wrist_point
-from harness.plant import fmu_path
 from harness.primitives import (
     PRIMITIVES,
     Lift,
@@ -21,19 +19,6 @@ from harness.primitives import (
     Slide,
     make_primitive,
 )
-
-# The lead will move these fixtures to tests/conftest.py.
-
-
-@pytest.fixture(scope="module")
-def model_description():
-    """The FMU's model description, the single source of the parameter values."""
-    return read_model_description(str(fmu_path()))
-
-
-@pytest.fixture(scope="module")
-def geom(model_description) -> Geometry:
-    return Geometry.from_model_description(model_description)
 
 
 @pytest.fixture(scope="module")
