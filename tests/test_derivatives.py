@@ -7,14 +7,12 @@ one its ModelStructure/Derivatives lists.
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
-import sys
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from types import ModuleType
 
+import newton_euler as ne
 import numpy as np
 import pytest
 from fmpy import extract
@@ -30,21 +28,6 @@ from fmpy.fmi2 import (
 from fmpy.model_description import ModelDescription
 
 from harness.plant import variables_by_name
-
-
-def _load_newton_euler() -> ModuleType:
-    """tests/newton_euler.py as a module (pytest runs with --import-mode=importlib, so tests/ is not on sys.path)."""
-    name = "wallmo_tests_newton_euler"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("newton_euler.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-ne = _load_newton_euler()
 
 INPUT_NAMES = ("tau_cmd[1]", "tau_cmd[2]", "tau_cmd[3]")
 TAU_NAMES = ("tau[1]", "tau[2]", "tau[3]")

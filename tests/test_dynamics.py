@@ -4,34 +4,16 @@ calculated inertias and the independence of two instances."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from collections.abc import Mapping, Sequence
-from pathlib import Path
-from types import ModuleType
 
+import newton_euler as ne
 import numpy as np
 import pytest
 from fmpy.model_description import ModelDescription
 from scipy.integrate import solve_ivp
 
 from harness.plant import POSE, QD, TAU, TAU_HOLD, FMUCallError, Plant, Q
-
-
-def _load_newton_euler() -> ModuleType:
-    """tests/newton_euler.py as a module (pytest runs with --import-mode=importlib, so tests/ is not on sys.path)."""
-    name = "wallmo_tests_newton_euler"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("newton_euler.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-ne = _load_newton_euler()
 
 NO_FRICTION = {"kf[1]": 0.0, "kf[2]": 0.0, "kf[3]": 0.0}
 

@@ -18,7 +18,6 @@ Mode) are fixed; their tests stay.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import random
@@ -29,29 +28,15 @@ from collections.abc import Callable, Iterator
 from ctypes import byref, c_char, c_char_p, c_double, c_int, c_size_t, c_void_p, create_string_buffer
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
 from typing import Any
 
+import fmi2_raw as raw
 import fmpy
 import pytest
 from fmpy import extract
 from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackLoggerTYPE
 from fmpy.model_description import ModelDescription
 
-
-def _load_raw() -> ModuleType:
-    """tests/fmi2_raw.py as a module (pytest runs with --import-mode=importlib, so tests/ is not on sys.path)."""
-    name = "wallmo_tests_fmi2_raw"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("fmi2_raw.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-raw = _load_raw()
 Instance = raw.Instance
 Library = raw.Library
 OK, DISCARD, ERROR = raw.OK, raw.DISCARD, raw.ERROR
