@@ -26,13 +26,31 @@ def _fmu_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _scenario(name_or_path: str) -> Scenario:
+def _parse_sets(items: list[str]) -> dict[str, float]:
+    """NAME=VALUE pairs of --set as FMU parameters."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise ScenarioError(f"--set {item!r}: expected NAME=NUMBER, e.g. m_payload=130")
+    return out
+
+
+def _scenario(name_or_path: str, sets: list[str] | None = None) -> Scenario:
     path = Path(name_or_path)
     if not path.is_file():
         if name_or_path not in list_shipped():
             raise ScenarioError(f"{name_or_path}: no such file or shipped scenario ({', '.join(list_shipped())})")
         path = shipped(name_or_path)
-    return Scenario.load(path)
+    scenario = Scenario.load(path)
+    if sets:
+        scenario = scenario.with_overrides(parameters={**scenario.parameters, **_parse_sets(sets)})
+        scenario.check_fmu()
+    return scenario
 
 
 def _summary(rec, scenario: Scenario) -> str:
@@ -53,7 +71,7 @@ def _run(args: argparse.Namespace) -> int:
     from .master import run_scenario
     from .plots import plot_run
 
-    scenario = _scenario(args.scenario)
+    scenario = _scenario(args.scenario, args.set)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rule = args.generator or scenario.generator
@@ -69,7 +87,7 @@ def _run(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from .master import run_scenario
 
-    scenario = _scenario(args.scenario)
+    scenario = _scenario(args.scenario, args.set)
     print("| generator | max deviation [mm] | max orientation error [mrad] | saturated steps | s at the end |")
     print("|---|---|---|---|---|")
     for rule in GENERATORS:
@@ -83,7 +101,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    args.scenario, args.generator, args.realtime = "lift", None, False
+    args.scenario, args.generator, args.realtime, args.set = "lift", None, False, []
     return _run(args)
 
 
@@ -110,10 +128,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default="out", help="output folder (default: out)")
     run.add_argument("--realtime", action="store_true", help="pace the run at wall-clock speed")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter, e.g. m_payload=130"
+    )
     run.set_defaults(func=_run)
 
     compare = sub.add_parser("compare", help="run a scenario with every generator and print a table")
     compare.add_argument("scenario", help="a scenario TOML file or a shipped one")
+    compare.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter")
     compare.set_defaults(func=_compare)
 
     demo = sub.add_parser("demo", help="the paper's Lift experiment with the saturation-aware generator")

@@ -31,3 +31,23 @@ def test_compare_prints_a_row_per_generator(capsys: pytest.CaptureFixture[str]) 
 def test_unknown_scenario_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["run", "no_such_scenario"]) == 1
     assert "no such file or shipped scenario" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("payload", [0.0, 40.0, 90.0, 130.0])
+def test_unknown_payload_needs_no_controller_change(payload: float) -> None:
+    """The glass mass changed in the FMU only: the saturation-aware run stays on the path and reaches the target
+    (acceptance of the controller issue; the figures are in the README)."""
+    from harness.cli import _scenario
+    from harness.master import run_scenario
+
+    scenario = _scenario("lift_payload", [f"m_payload={payload}"])
+    rec = run_scenario(scenario)
+    assert rec.deviation.max() < 1.5e-3
+    assert rec["s"][-1] == pytest.approx(scenario.target(0), abs=5e-4)
+
+
+def test_set_refuses_bad_pairs(capsys: pytest.CaptureFixture[str]) -> None:
+    assert wallmo(["compare", "lift", "--set", "m_payload=heavy"]) == 1
+    assert "expected NAME=NUMBER" in capsys.readouterr().err
+    assert wallmo(["compare", "lift", "--set", "no_such_parameter=1"]) == 1
+    assert "no such parameter" in capsys.readouterr().err
