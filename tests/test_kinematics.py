@@ -200,3 +200,18 @@ def test_check_limits(geom):
 def test_inverse_accepts_a_pose_exactly_at_a_limit(geom):
     q = (geom.q_max[0], geom.q_min[1], geom.q_max[2])
     assert inverse(geom, forward(geom, q)) == pytest.approx(q, abs=1e-12)
+
+
+def test_forward_agrees_with_the_fmu_tool_pose(geom):
+    """The harness's eq. (3) and the FMU's x, y, theta outputs (two implementations, C and Python) agree to 1e-12
+    at random configurations over Table 3's ranges, each set as the FMU's start pose."""
+    from harness.plant import POSE, Plant
+
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(20):
+        q = [float(rng.uniform(lo, hi)) for lo, hi in zip(geom.q_min, geom.q_max, strict=True)]
+        with Plant(parameters={f"q_start[{i + 1}]": q[i] for i in range(3)}) as plant:
+            fmu_pose = [plant.real[POSE + k] for k in range(3)]
+        worst = max(worst, *(abs(a - b) for a, b in zip(forward(geom, q), fmu_pose, strict=True)))
+    assert worst <= 1e-12
