@@ -51,3 +51,21 @@ def test_set_refuses_bad_pairs(capsys: pytest.CaptureFixture[str]) -> None:
     assert "expected NAME=NUMBER" in capsys.readouterr().err
     assert wallmo(["compare", "lift", "--set", "no_such_parameter=1"]) == 1
     assert "no such parameter" in capsys.readouterr().err
+
+
+def test_three_step_installation_of_fig5() -> None:
+    """Move, Slide, Lift in sequence (mode switches at rest): each primitive starts where the last one left the
+    tool, stays on its path and reaches its target; the panel ends vertical."""
+    from harness.cli import _scenario
+    from harness.master import run_scenario
+
+    scenario = _scenario("installation")
+    rec = run_scenario(scenario)
+    assert [seg.mode for seg in rec.segments] == ["move", "slide", "lift"]
+    for k, seg in enumerate(rec.segments):
+        assert rec["s"][seg.stop - 1] == pytest.approx(scenario.target(k), abs=5e-4)
+        assert rec.segments[k].primitive.xe0 == pytest.approx(
+            (rec["x"][seg.start], rec["y"][seg.start], rec["theta"][seg.start]), abs=1e-12
+        )
+    assert rec.deviation.max() < 1.5e-3
+    assert rec["theta"][-1] == pytest.approx(0.0, abs=1e-3)
