@@ -29,8 +29,13 @@ Three rules, selectable by name:
      set the path - the arm is being pushed and the path goes where the joint is.
   5. the joint i* that sets the path gives s = gamma_i*(q_i*) and sd = sd_i* (eqs. 8, 10); otherwise s
      integrates sd_cmd (eq. 8).  Once every joint is free and alpha = 0 the rate limit brings sd to 0: no runaway.
+  6. the range is not a hard clip: a saturated joint that cannot stop before the target carries s past it
+     (s = gamma_i*(q_i*), still eq. 8) and the envelope of step 1, which points back toward the end, returns it.
+     Clipping s at s_max stopped the reference dead while the joint at its bound kept moving (joint 1 braking
+     a forward Move): the tool left the path by 12 mm on harness/scenarios/move.toml, 15 mm on slide.toml.
 
-All three honour an optional range [s_min, s_max] of the primitive (a target the path stops at).
+An optional range [s_min, s_max] of the primitive (a target the path stops at) is a hard clip for the nominal and
+paper rules and the end of the braking envelope for the repaired one.
 """
 
 from __future__ import annotations
@@ -46,9 +51,12 @@ GENERATORS = ("nominal", "paper", "repaired")
 A_BRAKE = 2.0
 """Default deceleration of the repaired rule's braking envelope toward a target (m/s^2 for Move and Lift,
 rad/s^2 for Slide)."""
-A_RATE = 8.0
-"""Default largest rate of change of the repaired rule's joystick speed sd_cmd (bumpless transfer)."""
-
+A_RATE = 2.0
+"""Default largest rate of change of the repaired rule's joystick speed sd_cmd (bumpless transfer; m/s^2 or
+rad/s^2).  It is the deceleration asked of the arm when the operator releases the stick at full speed: at 8 the
+release of an abrupt Move (0.5 m/s) asked joint 3 to stop the 90 kg panel's turn faster than 412 N m can, two
+joints then saturated in opposite senses and the loop diverged (move_abrupt.toml, > 1 m); 4 still left the path
+(24 mm), 3 and 2 keep it (docs/trajectory_generation.md)."""
 
 
 @dataclass
@@ -159,6 +167,8 @@ class PathGenerator:
     def _repaired(
         self, st: PathState, alpha: float, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]
     ) -> None:
+        """One step of the repaired rule (module docstring, steps 1-6): eq. (7) for the saturated joints, the
+        direction-aware choice of eq. (6) in :meth:`select`, and eqs. (8), (10) for the joint that wins."""
         sd_last = st.sd
         sd_req = self.requested_speed(alpha, st.s)
         dv = self.a_rate * self.h
@@ -181,7 +191,8 @@ class PathGenerator:
         else:
             st.sd, _, st.i_star, q_star = pick
             st.s = self.primitive.gamma(st.i_star, q_star)  # eq. (8) at t*
-        st.s, st.sd = self._clip(st.s, st.sd)
+        # No clip to [s_min, s_max] (step 6): the envelope lands the joystick's path on the end (d / h cap) and
+        # sends a path that a joint carried past it back; clipping would stop the reference under a moving joint.
 
     def step(
         self, alpha: float, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]

@@ -66,6 +66,19 @@ def test_repaired_follows_overrunning_braking_joint() -> None:
     assert (s, sd, i) == (0.25, 0.8, 1)
 
 
+def test_repaired_follows_braking_joint_past_target_and_returns() -> None:
+    """Step 6: a joint braking at its bound that cannot stop before s_max carries the path past it (eq. 8, no
+    clip: a clipped reference would stop dead under the moving joint), and the envelope then sends it back."""
+    g = gen("repaired", (-1.0, 0.2))
+    g.state.s, g.state.sd = 0.2, 0.3
+    g._last_qd = (0.31, 0.0, 0.0)  # decelerating
+    s, sd, i = g.step(1.0, (0.21, 0.0, 0.0), (0.3, 0.0, 0.0), (True, False, False))
+    assert (s, sd, i) == (0.21, 0.3, 1)
+    sds = [g.step(0.0, (0.0,) * 3, (0.0,) * 3, FREE)[1] for _ in range(2000)]
+    assert min(sds) < 0.0  # back toward the target
+    assert g.state.s == pytest.approx(0.2, abs=5e-4) and abs(sds[-1]) < 1e-3
+
+
 def test_repaired_does_not_follow_joint_speeding_past_request() -> None:
     g = gen("repaired")
     g.state.sd = 0.9
