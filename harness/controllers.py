@@ -20,15 +20,11 @@ def operational_space(
 ) -> Triple:
     """Joint velocity references qd_ref = J(q)^-1 (xd_ref + P (x_ref - x)) of Fig. 7, P = diag(gain): the
     feedforward xd_ref = dbeta/ds sd of Section 5.1 plus proportional feedback on the tool-pose error."""
-    return joint_rates(
-        geom,
-        q,
-        (
-            xd_ref[0] + gain[0] * (x_ref[0] - pose[0]),
-            xd_ref[1] + gain[1] * (x_ref[1] - pose[1]),
-            xd_ref[2] + gain[2] * (x_ref[2] - pose[2]),
-        ),
-    )
+    r1, r2, r3 = x_ref
+    x1, x2, x3 = pose
+    v1, v2, v3 = xd_ref
+    p1, p2, p3 = gain
+    return joint_rates(geom, q, (v1 + p1 * (r1 - x1), v2 + p2 * (r2 - x2), v3 + p3 * (r3 - x3)))
 
 
 @dataclass(frozen=True)
@@ -90,32 +86,58 @@ class JointPIDs:
             raise ValueError(f"controller step h = {self.h!r} must be a positive number")
         self.integral = list(self.u0)
         self.derivative = [0.0, 0.0, 0.0]
-        n = self.gains.derivative_filter
+        g = self.gains
+        n = g.derivative_filter
         # Discrete filter d_k = a d_{k-1} + b (e_k - e_{k-1}): backward Euler of kd N s / (s + N).
         self._a = 0.0 if math.isinf(n) else 1.0 / (1.0 + n * self.h)
-        self._b = [d / self.h * (1.0 - self._a) for d in self.gains.kd]
+        self._b = [d / self.h * (1.0 - self._a) for d in g.kd]
+        # Constants of update, read once (gains, h and bounds are fixed for the controller's life) and packed in
+        # one tuple.  ki h is the product that update's ki * h * e starts with, so the integrator step is the same
+        # number.
+        self._consts = (
+            self._a, *self._b, *g.kp, *(k * self.h for k in g.ki), g.derivative_on_measurement, g.anti_windup,
+            *self.tau_max, *self.tau_min,
+        )  # fmt: skip
 
     def update(self, e1: float, e2: float, e3: float, m1: float = 0.0, m2: float = 0.0, m3: float = 0.0) -> Triple:
         """Commanded efforts for the velocity errors e_i = qd_ref_i - qd_i of this step (m_i = -qd_i when the
-        derivative acts on the measurement)."""
-        g = self.gains
-        if g.derivative_on_measurement:
+        derivative acts on the measurement).
+
+        Per joint i, with d_i the differentiated signal (m_i or e_i) and I, D the integrator and filter states:
+        D = a D + b_i (d_i - d_i,last); u_i = kp_i e_i + I + D; I += ki_i h e_i unless the anti-windup holds it
+        (u_i at or beyond a bound and the step pushing further).  Written out joint by joint: it runs once per
+        communication step.
+        """
+        (a, b1, b2, b3, kp1, kp2, kp3, k1, k2, k3, on_measurement, anti_windup,
+         hi1, hi2, hi3, lo1, lo2, lo3) = self._consts  # fmt: skip
+        if on_measurement:
             d1, d2, d3 = m1, m2, m3
         else:
             d1, d2, d3 = e1, e2, e3
-        last = self.last_error if self.last_error is not None else [d1, d2, d3]
-        errors = (e1, e2, e3)
-        dsig = (d1, d2, d3)
-        out = [0.0, 0.0, 0.0]
-        a = self._a
-        for i in range(3):
-            e = errors[i]
-            self.derivative[i] = a * self.derivative[i] + self._b[i] * (dsig[i] - last[i])
-            u = g.kp[i] * e + self.integral[i] + self.derivative[i]
-            out[i] = u
-            step = g.ki[i] * self.h * e
-            if g.anti_windup and ((u >= self.tau_max[i] and step > 0.0) or (u <= self.tau_min[i] and step < 0.0)):
-                step = 0.0
-            self.integral[i] += step
+        last = self.last_error
+        if last is None:
+            l1, l2, l3 = d1, d2, d3
+        else:
+            l1, l2, l3 = last
+        i1, i2, i3 = self.integral
+        D1, D2, D3 = self.derivative
+        D1 = a * D1 + b1 * (d1 - l1)
+        D2 = a * D2 + b2 * (d2 - l2)
+        D3 = a * D3 + b3 * (d3 - l3)
+        u1 = kp1 * e1 + i1 + D1
+        u2 = kp2 * e2 + i2 + D2
+        u3 = kp3 * e3 + i3 + D3
+        s1 = k1 * e1
+        s2 = k2 * e2
+        s3 = k3 * e3
+        if anti_windup:
+            if (u1 >= hi1 and s1 > 0.0) or (u1 <= lo1 and s1 < 0.0):
+                s1 = 0.0
+            if (u2 >= hi2 and s2 > 0.0) or (u2 <= lo2 and s2 < 0.0):
+                s2 = 0.0
+            if (u3 >= hi3 and s3 > 0.0) or (u3 <= lo3 and s3 < 0.0):
+                s3 = 0.0
+        self.integral = [i1 + s1, i2 + s2, i3 + s3]
+        self.derivative = [D1, D2, D3]
         self.last_error = [d1, d2, d3]
-        return out[0], out[1], out[2]
+        return u1, u2, u3

@@ -17,6 +17,7 @@ the tool pose the arm has then.
 from __future__ import annotations
 
 import csv
+import ctypes
 import math
 import sys
 import time
@@ -31,7 +32,7 @@ from .deviation import path_deviation
 from .generators import PathGenerator
 from .joystick import MODES
 from .kinematics import Geometry
-from .plant import POSE, QD, TAU, TAU_HOLD, Plant
+from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Boolean, fmi2Real
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
 
@@ -156,64 +157,183 @@ def simulate(
     on_step: Callable[[int], None] | None = None,
 ) -> Recording:
     """Co-simulate ``len(alpha)`` steps of size h from the plant's current state (at rest) with the joystick
-    sampled at each step (``modes`` as indices into MODES, ``alpha`` in [-1, 1])."""
+    sampled at each step (``modes`` as indices into MODES, ``alpha`` in [-1, 1]).
+
+    ``on_step(k)`` is called after step k with the plant's ``time``, ``real`` and ``flags`` brought up to date;
+    without it (and without progress or realtime) the loop leaves them alone until the end of the run.
+
+    The loop is the hot path of the co-simulation, written for speed with the same arithmetic as the plain
+    version (tests/test_master.py checks the Recording bit for bit against one):
+
+    * the FMU's C functions are called directly with prepared ctypes arguments (Plant.calls);
+    * fmi2GetReal and fmi2GetBoolean write each step's outputs straight into row k + 1 of two preallocated ctypes
+      buffers, so the measured signals (row k: the outputs at t_k; applied tau and flags: those after step k) are
+      recorded without any Python work and copied into the Recording's columns by numpy at the end;
+    * the controller's own signals (s, sd, i*, x_ref, qd_ref, tau_cmd) are appended to one flat list, time,
+      mode and alpha are filled in by numpy at the end;
+    * a mode switch ends an inner loop, so the per-step body does not test for one;
+    * everything the body uses is bound to a local.
+    """
     n = len(alpha)
     if len(modes) != n:
         raise ValueError(f"{len(modes)} joystick modes for {n} alpha samples")
     if not (h > 0.0 and math.isfinite(h)):
         raise ValueError(f"communication step h = {h!r} must be a positive number")
     geom = Geometry.from_model_description(plant.model_description)
-    r, flags = plant.real, plant.flags
+    r0 = plant.real
     lo, hi = tau_bounds(plant)
-    pid = JointPIDs(control.gains, h, (r[TAU_HOLD], r[TAU_HOLD + 1], r[TAU_HOLD + 2]), lo, hi)
+    pid = JointPIDs(control.gains, h, (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2]), lo, hi)
     P = tuple(control.P)
-    data = np.empty((n, len(COLUMNS)))
-    segments: list[PrimitiveRun] = []
+    alphas: list[float] = np.asarray(alpha, dtype=float).tolist()
+    # One primitive per run of equal modes: (start, stop, mode) of each.
+    mode_arr = np.asarray(modes)
+    starts = [0, *(np.flatnonzero(mode_arr[1:] != mode_arr[:-1]) + 1).tolist()] if n else []
+    runs = [(a, b, int(mode_arr[a])) for a, b in zip(starts, [*starts[1:], n][: len(starts)], strict=True)]
+
+    # Row j of outs / flg: the FMU's outputs after j steps (row 0: now).
+    n_real, n_flags = len(plant.real), len(plant.flags)
+    outs = (fmi2Real * n_real * (n + 1))()
+    flg = (fmi2Boolean * n_flags * (n + 1))()
+    ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
+    ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
+    trace: list[float] = []  # per step: s, sd, i*, x_ref (3), qd_ref (3), tau_cmd (3)
+    record = trace.extend
+
+    calls = plant.calls
+    comp, set_real, do_step, get_real, get_boolean = (
+        calls.component, calls.set_real, calls.do_step, calls.get_real, calls.get_boolean,
+    )  # fmt: skip
+    input_vr, n_in, real_vr, n_r, flag_vr, n_f = (
+        calls.input_vr, calls.n_inputs, calls.real_vr, calls.n_real, calls.flag_vr, calls.n_flags,
+    )  # fmt: skip
+    check = calls.check
+    tau_cmd = plant.tau_cmd
+    c_time, c_h = fmi2Real(), fmi2Real(h)
+    pid_update = pid.update
+    path_range = control.path_range
+
     bar = Progress(n, progress)
+    every = bar.every
+    slow = progress or realtime or on_step is not None
     wall0 = time.perf_counter()
-    t0 = plant.time
-    mode = -1
-    gen = prim = None
-    for k in range(n):
-        if modes[k] != mode:
-            mode = int(modes[k])
-            if segments:
-                segments[-1].stop = k
+    t0 = t = plant.time
+    segments: list[PrimitiveRun] = []
+    done = 0  # steps completed, for the plant's state if the loop stops early
+    try:
+        for start, stop, mode in runs:
             name = MODES[mode]
+            r = outs[start]
             prim = make_primitive(name, geom, (r[POSE], r[POSE + 1], r[POSE + 2]))
-            gen = PathGenerator(control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)))
-            segments.append(PrimitiveRun(name, k, n, prim))
-        q = (r[0], r[1], r[2])
-        qd = (r[QD], r[QD + 1], r[QD + 2])
-        pose = (r[POSE], r[POSE + 1], r[POSE + 2])
-        a = float(alpha[k])
-        s, sd, i_star = gen.step(a, q, qd, (flags[0], flags[1], flags[2]))
-        x_ref = prim.beta(s)
-        db = prim.dbeta_ds(s)
-        qd_ref = operational_space(geom, q, pose, x_ref, (db[0] * sd, db[1] * sd, db[2] * sd), P)
-        u = pid.update(qd_ref[0] - qd[0], qd_ref[1] - qd[1], qd_ref[2] - qd[2], -qd[0], -qd[1], -qd[2])
-        plant.set_tau_cmd(u[0], u[1], u[2])
-        plant.step(h)
-        data[k] = (
-            t0 + k * h, mode, a, s, sd, i_star, *x_ref, *pose, *q, *qd, *qd_ref, *u,
-            r[TAU], r[TAU + 1], r[TAU + 2], flags[0], flags[1], flags[2],
-        )  # fmt: skip
-        if progress and k % bar.every == 0:
-            bar.update(k)
-        if realtime and k % 64 == 0:
-            ahead = (k + 1) * h - (time.perf_counter() - wall0)
-            if ahead > 0.0:
-                time.sleep(ahead)
-        if on_step is not None:
-            on_step(k)
+            gen_step = PathGenerator(control.rule, prim, control.s_bar[name], h, path_range(len(segments))).step
+            segments.append(PrimitiveRun(name, start, stop, prim))
+            beta, dbeta_ds = prim.beta, prim.dbeta_ds
+            f = flg[start]
+            for k in range(start, stop):
+                # The outputs at t_k (offsets Q = 0, QD = 3, POSE = 12 of REAL_OUTPUTS; checked at import).
+                q = (r[0], r[1], r[2])
+                v1 = r[3]
+                v2 = r[4]
+                v3 = r[5]
+                qd = (v1, v2, v3)
+                pose = (r[12], r[13], r[14])
+                path = gen_step(alphas[k], q, qd, (f[0], f[1], f[2]))
+                s, sd, _ = path
+                x_ref = beta(s)
+                b1, b2, b3 = dbeta_ds(s)
+                qd_ref = operational_space(geom, q, pose, x_ref, (b1 * sd, b2 * sd, b3 * sd), P)
+                w1, w2, w3 = qd_ref
+                u = pid_update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+                tau_cmd[0], tau_cmd[1], tau_cmd[2] = u
+                status = set_real(comp, input_vr, n_in, tau_cmd)
+                if status:
+                    check(status, "fmi2SetReal")
+                c_time.value = t
+                status = do_step(comp, c_time, c_h, 1)
+                if status:
+                    check(status, "fmi2DoStep")
+                t += h
+                r = outs[k + 1]
+                f = flg[k + 1]
+                status = get_real(comp, real_vr, n_r, r)
+                if status:
+                    check(status, "fmi2GetReal")
+                status = get_boolean(comp, flag_vr, n_f, f)
+                if status:
+                    check(status, "fmi2GetBoolean")
+                record(path)
+                record(x_ref)
+                record(qd_ref)
+                record(u)
+                done = k + 1
+                if slow:
+                    _sync(plant, r, f, t)
+                    if progress and k % every == 0:
+                        bar.update(k)
+                    if realtime and k % 64 == 0:
+                        ahead = (k + 1) * h - (time.perf_counter() - wall0)
+                        if ahead > 0.0:
+                            time.sleep(ahead)
+                    if on_step is not None:
+                        on_step(k)
+    finally:
+        _sync(plant, outs[done], flg[done], t)
     bar.update(n)
-    return Recording(data, segments)
+    return Recording(_assemble(n, t0, h, alphas, runs, trace, outs, flg), segments)
 
 
-def run_scenario(
-    scenario: Scenario, rule: str | None = None, progress: bool = False, realtime: bool = False
-) -> Recording:
-    """Co-simulate a scenario from rest (``rule`` overrides its generator)."""
+if (Q, QD, POSE) != (0, 3, 12):  # simulate's loop indexes the outputs with these offsets written out
+    raise ImportError(f"harness.plant's output layout changed (Q, QD, POSE = {Q}, {QD}, {POSE}); update simulate")
+
+_N_TRACE = 12
+"""Values the loop records per step (s, sd, i*, x_ref, qd_ref, tau_cmd)."""
+
+
+def _sync(plant: Plant, real: ctypes.Array, flags: ctypes.Array, t: float) -> None:
+    """Bring the plant's ``real``, ``flags`` and ``time`` up to the outputs the loop has read."""
+    ctypes.memmove(plant.real, real, ctypes.sizeof(plant.real))
+    ctypes.memmove(plant.flags, flags, ctypes.sizeof(plant.flags))
+    plant.time = t
+
+
+def _assemble(
+    n: int,
+    t0: float,
+    h: float,
+    alphas: list[float],
+    runs: list[tuple[int, int, int]],
+    trace: list[float],
+    outs: ctypes.Array,
+    flg: ctypes.Array,
+) -> np.ndarray:
+    """The Recording's data: one row of COLUMNS per step from what the loop left in its buffers."""
+    out = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
+    flags = np.frombuffer(flg, dtype=np.dtype(f"i{ctypes.sizeof(fmi2Boolean)}")).reshape(n + 1, -1)
+    tr = np.array(trace, dtype=np.float64).reshape(n, _N_TRACE)
+    data = np.empty((n, len(COLUMNS)))
+    c = _COL
+    data[:, c["t"]] = t0 + np.arange(n) * h
+    for start, stop, mode in runs:
+        data[start:stop, c["mode"]] = mode
+    data[:, c["alpha"]] = alphas
+    for j, name in enumerate(("s", "sd", "i_star", "x_ref", "y_ref", "theta_ref")):
+        data[:, c[name]] = tr[:, j]
+    for j, name in enumerate(("qd_ref1", "qd_ref2", "qd_ref3", "tau_cmd1", "tau_cmd2", "tau_cmd3")):
+        data[:, c[name]] = tr[:, 6 + j]
+    for j, name in enumerate(("x", "y", "theta")):
+        data[:, c[name]] = out[:n, POSE + j]
+    for j in range(3):
+        data[:, c[f"q{j + 1}"]] = out[:n, Q + j]
+        data[:, c[f"qd{j + 1}"]] = out[:n, QD + j]
+        data[:, c[f"tau{j + 1}"]] = out[1:, TAU + j]  # applied over step k: read after it
+        data[:, c[f"sat{j + 1}"]] = flags[1:, j]
+    return data
+
+
+def scenario_inputs(
+    scenario: Scenario, rule: str | None = None
+) -> tuple[dict[str, float], Control, np.ndarray, np.ndarray]:
+    """What :func:`run_scenario` hands the plant and :func:`simulate`: (FMU parameters, control, joystick modes,
+    alpha), ``rule`` overriding the scenario's generator."""
     times = scenario.times()[:-1]
     modes, alpha = scenario.joystick.sample(times)
     parameters = dict(scenario.fmu_parameters())
@@ -225,5 +345,13 @@ def run_scenario(
         gains=scenario.pid,
         ranges=tuple(scenario.path_range(k) for k in range(len(scenario.segments()))),
     )
+    return parameters, control, modes, alpha
+
+
+def run_scenario(
+    scenario: Scenario, rule: str | None = None, progress: bool = False, realtime: bool = False
+) -> Recording:
+    """Co-simulate a scenario from rest (``rule`` overrides its generator)."""
+    parameters, control, modes, alpha = scenario_inputs(scenario, rule)
     with Plant(parameters=parameters) as plant:
         return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)

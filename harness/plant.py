@@ -1,7 +1,12 @@
-"""The arm FMU seen from Python: fmpy's low-level FMU2Slave with prepared ctypes arrays for the step loop.
+"""The arm FMU seen from Python: fmpy loads and initialises it, the step loop calls its C functions directly.
 
 Every value reference comes from the FMU's modelDescription.xml, looked up by variable name; the names are the
 FMU's interface (fmu_src/variables.h).
+
+The step loop's four calls (fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetBoolean) go straight to the shared
+library with prepared ctypes arguments (:class:`StepCalls`): fmpy's ``fmi2*`` methods are Python wrappers that
+look the function up, convert every argument through ``argtypes`` and check the status, which costs more than the
+C model's step itself.  Their status is checked here instead (:meth:`Plant.check`).
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from types import TracebackType
+from typing import NamedTuple
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
@@ -83,6 +89,32 @@ class FMUCallError(RuntimeError):
 
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+WARNING = 1
+"""fmi2Warning: the highest status that is not an error (fmpy's rule too)."""
+
+
+class StepCalls(NamedTuple):
+    """The raw C functions of one FMU instance and their prepared arguments, for a step loop that calls them
+    itself: ``set_real(component, input_vr, n_inputs, values)``, ``do_step(component, time, h, 1)`` (time and h
+    as :data:`fmi2Real` objects), ``get_real(component, real_vr, n_real, values)`` and ``get_boolean(component,
+    flag_vr, n_flags, values)``.  Each returns the fmi2Status as an int; pass a nonzero one to ``check``.
+
+    The functions have no ``argtypes``: every argument must already be a ctypes object (or an int), which is what
+    makes them cheap.  They are only valid while the plant is open.
+    """
+
+    component: ctypes.c_void_p
+    set_real: Callable[..., int]
+    do_step: Callable[..., int]
+    get_real: Callable[..., int]
+    get_boolean: Callable[..., int]
+    input_vr: ctypes.Array
+    n_inputs: ctypes.c_size_t
+    real_vr: ctypes.Array
+    n_real: ctypes.c_size_t
+    flag_vr: ctypes.Array
+    n_flags: ctypes.c_size_t
+    check: Callable[[int, str], None]
 
 
 def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
@@ -109,8 +141,10 @@ def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
 class Plant:
     """One Co-Simulation instance of the arm, initialised and ready to step.
 
-    ``real`` and ``flags`` are ctypes arrays refreshed by :meth:`read`, laid out as REAL_OUTPUTS and
-    BOOLEAN_OUTPUTS; the step loop indexes them with the offsets Q, QD, TAU, TAU_HOLD, POSE.
+    ``real`` and ``flags`` are ctypes arrays refreshed by :meth:`step` and :meth:`read`, laid out as REAL_OUTPUTS
+    and BOOLEAN_OUTPUTS; the step loop indexes them with the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds
+    the raw FMI functions for a loop that calls them itself (master.simulate); such a loop keeps ``time``,
+    ``real`` and ``flags`` up to date when it is done.
     """
 
     def __init__(
@@ -158,12 +192,25 @@ class Plant:
         self.tau_cmd = (fmi2Real * len(INPUTS))()
         self.real = (fmi2Real * len(REAL_OUTPUTS))()
         self.flags = (fmi2Boolean * len(BOOLEAN_OUTPUTS))()
-        # fmpy's ctypes functions with its status check, called with the prepared arrays.
-        self._component = self._fmu.component
-        self._set_real = self._fmu.fmi2SetReal
-        self._get_real = self._fmu.fmi2GetReal
-        self._get_boolean = self._fmu.fmi2GetBoolean
-        self._do_step = self._fmu.fmi2DoStep
+        # Fresh function pointers from the library (dll[name], not dll.name: fmpy has set argtypes on those and
+        # keeps using them), called with ctypes objects only.
+        dll = self._fmu.dll
+        self.calls = StepCalls(
+            component=ctypes.c_void_p(self._fmu.component),
+            set_real=dll["fmi2SetReal"],
+            do_step=dll["fmi2DoStep"],
+            get_real=dll["fmi2GetReal"],
+            get_boolean=dll["fmi2GetBoolean"],
+            input_vr=self._input_vr,
+            n_inputs=ctypes.c_size_t(len(INPUTS)),
+            real_vr=self._real_vr,
+            n_real=ctypes.c_size_t(len(REAL_OUTPUTS)),
+            flag_vr=self._flag_vr,
+            n_flags=ctypes.c_size_t(len(BOOLEAN_OUTPUTS)),
+            check=self.check,
+        )
+        self._c_time = fmi2Real()
+        self._c_h = fmi2Real()
         self.read()
 
     def _record(self, message: str) -> None:
@@ -174,6 +221,16 @@ class Plant:
     def _explain(self, error: FMICallException) -> str:
         """The failed call and the FMU's last message."""
         return f"{error} {self.log[-1] if self.log else ''}".strip()
+
+    def check(self, status: int, function: str) -> None:
+        """Raise FMUCallError, with the FMU's last logged message, if ``status`` returned by ``function`` is worse
+        than fmi2Warning."""
+        if status > WARNING or status < 0:
+            raise FMUCallError(self._explain(FMICallException(function=function, status=status)))
+
+    def _require_open(self) -> None:
+        if self._closed:
+            raise ValueError(f"the plant {self.path.name} is closed")
 
     def _vr_array(self, names: Sequence[str], causality: str) -> ctypes.Array:
         refs = []
@@ -200,29 +257,41 @@ class Plant:
 
     def set_tau_cmd(self, tau1: float, tau2: float, tau3: float) -> None:
         """Set the commanded joint efforts (N m, N, N m), held over the next step."""
+        self._require_open()
         t = self.tau_cmd
         t[0] = tau1
         t[1] = tau2
         t[2] = tau3
-        self._set_real(self._component, self._input_vr, 3, t)
+        c = self.calls
+        status = c.set_real(c.component, c.input_vr, c.n_inputs, t)
+        if status:
+            self.check(status, "fmi2SetReal")
 
     def step(self, h: float) -> None:
         """Advance the FMU by one communication step h and read its outputs.
 
         Raises FMUCallError with the FMU's message when the step is refused.
         """
-        try:
-            self._do_step(self._component, self.time, h, 1)
-        except FMICallException as e:
-            raise FMUCallError(self._explain(e)) from None
+        self._require_open()
+        c = self.calls
+        self._c_time.value = self.time
+        self._c_h.value = h
+        status = c.do_step(c.component, self._c_time, self._c_h, 1)
+        if status:
+            self.check(status, "fmi2DoStep")
         self.time += h
-        self._get_real(self._component, self._real_vr, len(REAL_OUTPUTS), self.real)
-        self._get_boolean(self._component, self._flag_vr, len(BOOLEAN_OUTPUTS), self.flags)
+        self.read()
 
     def read(self) -> None:
         """Refresh ``real`` and ``flags`` from the FMU."""
-        self._get_real(self._component, self._real_vr, len(REAL_OUTPUTS), self.real)
-        self._get_boolean(self._component, self._flag_vr, len(BOOLEAN_OUTPUTS), self.flags)
+        self._require_open()
+        c = self.calls
+        status = c.get_real(c.component, c.real_vr, c.n_real, self.real)
+        if status:
+            self.check(status, "fmi2GetReal")
+        status = c.get_boolean(c.component, c.flag_vr, c.n_flags, self.flags)
+        if status:
+            self.check(status, "fmi2GetBoolean")
 
     def close(self) -> None:
         """Terminate and free the instance and remove the unpacked FMU."""
