@@ -103,6 +103,9 @@ class PathGenerator:
         self._last_qd: tuple[float, float, float] = (0.0, 0.0, 0.0)
         # Joints that cannot parameterize this primitive (dq_i/ds = 0) never set its speed.
         self._joints = primitive.parameterizing_joints
+        self._is_repaired = rule == "repaired"
+        self._bounded = math.isfinite(self.s_min) or math.isfinite(self.s_max)
+        self._dv = a_rate * h
 
     def _clip(self, s: float, sd: float) -> tuple[float, float]:
         if s >= self.s_max:
@@ -199,8 +202,17 @@ class PathGenerator:
     ) -> tuple[float, float, int]:
         """(s, sd, i*) for this step's reference; advances the integral of eq. (8) by one step h."""
         st = self.state
-        if self.rule == "repaired":
-            self._repaired(st, alpha, q, qd, saturated)
+        if self._is_repaired:
+            if saturated[0] or saturated[1] or saturated[2]:
+                self._repaired(st, alpha, q, qd, saturated)
+            else:
+                # The common step, no joint saturated: _repaired's arithmetic without its candidate search.
+                sd_last = st.sd
+                sd_req = self.requested_speed(alpha, st.s) if self._bounded else alpha * self.s_bar
+                dv = self._dv
+                st.sd = min(max(sd_req, sd_last - dv), sd_last + dv)
+                st.i_star = 0
+                self._last_qd = (qd[0], qd[1], qd[2])
             out = (st.s, st.sd, st.i_star)
             st.s += self.h * st.sd
             return out
