@@ -1,10 +1,13 @@
 /* Writes the FMI 2.0 modelDescription.xml from the variables table (variables.h): the build runs it, so the
- * XML can never disagree with the code.  Usage: gen_model_description OUTPUT.xml */
+ * XML can never disagree with the code.  Usage: gen_model_description OUTPUT.xml
+ * With --fmi3 it writes the FMI 3.0 model description of WallMo3 (arrays from variables3.c) and the FMI 3.0
+ * sources/buildDescription.xml:  gen_model_description --fmi3 modelDescription.xml buildDescription.xml */
 #include <stdio.h>
 #include <string.h>
 
 #include "model.h"
 #include "variables.h"
+#include "variables3.h"
 
 typedef struct {
     const char *name, *causality, *variability, *initial, *start, *unit, *deps, *description;
@@ -147,7 +150,191 @@ static int write_structure(FILE *f) {
     return 0;
 }
 
+/* ---------------------------------------------------------------- FMI 3.0 */
+
+static Wm3Layout layout3;
+
+/* The FMI 3.0 value reference of the variable that holds the named row; -1 if unknown. */
+static long vr3_of(const char *name) {
+    const int idx = index_of(name);
+    if (idx < 0) return -1;
+    return (long)layout3.var[layout3.var_of_row[idx - 1]].first;
+}
+
+/* The FMI 3.0 dependencies of variable v: the union of its rows' dependencies, as value references. */
+static int put_dependencies3(FILE *f, const Wm3Variable *v) {
+    long seen[WM_N_VARIABLES];
+    size_t n_seen = 0;
+    const char *sep = "";
+    for (unsigned k = 0; k < v->count; k++) {
+        char buf[512];
+        snprintf(buf, sizeof buf, "%s", rows[v->first + k].deps);
+        for (char *tok = strtok(buf, " "); tok; tok = strtok(NULL, " ")) {
+            const long vr = vr3_of(tok);
+            if (vr < 0) return 1;
+            size_t j = 0;
+            while (j < n_seen && seen[j] != vr) j++;
+            if (j < n_seen) continue;
+            seen[n_seen++] = vr;
+            fprintf(f, "%s%ld", sep, vr);
+            sep = " ";
+        }
+    }
+    return 0;
+}
+
+static int write_variables3(FILE *f) {
+    fputs("  <ModelVariables>\n", f);
+    for (unsigned i = 0; i < layout3.n; i++) {
+        const Wm3Variable *v = &layout3.var[i];
+        const Row *r = &rows[v->first];
+        char name[128];
+        wm3_base_name(&layout3, v->first, name, sizeof name);
+        int same_unit = 1;
+        for (unsigned k = 1; k < v->count; k++) same_unit &= strcmp(rows[v->first + k].unit, r->unit) == 0;
+        fprintf(f, "    <%s name=\"%s\" valueReference=\"%u\" causality=\"%s\" variability=\"%s\"",
+                r->is_real ? "Float64" : "Boolean", name, v->first, r->causality, r->variability);
+        if (strcmp(r->initial, "none") != 0 && strcmp(r->causality, "parameter") != 0)
+            fprintf(f, " initial=\"%s\"", r->initial);
+        fputs(" description=\"", f);
+        if (v->count == 1) {
+            put_escaped(f, r->description);
+        } else {
+            for (unsigned k = 0; k < v->count; k++) {
+                const Row *e = &rows[v->first + k];
+                fprintf(f, "%s[%u] ", k ? "; " : "", k + 1);
+                put_escaped(f, e->description);
+                if (!same_unit && e->unit[0]) fprintf(f, " (%s)", e->unit);
+            }
+        }
+        fputc('"', f);
+        if (r->is_real && same_unit && r->unit[0]) fprintf(f, " unit=\"%s\"", r->unit);
+        if (r->is_real) {
+            const char *state = derivative_of(r->name);
+            if (state) {
+                const long vr = vr3_of(state);
+                if (vr < 0) return 1;
+                /* Element k of this array must be the derivative of element k of the state array. */
+                for (unsigned k = 0; k < v->count; k++) {
+                    const char *sk = derivative_of(rows[v->first + k].name);
+                    if (!sk || index_of(sk) - 1 != (int)vr + (int)k) {
+                        fprintf(stderr, "gen_model_description: %s is not the derivative of an array element by element\n",
+                                name);
+                        return 1;
+                    }
+                }
+                fprintf(f, " derivative=\"%ld\"", vr);
+            }
+        }
+        if (has_start(r)) {
+            fputs(" start=\"", f);
+            for (unsigned k = 0; k < v->count; k++) fprintf(f, "%s%s", k ? " " : "", rows[v->first + k].start);
+            fputc('"', f);
+        }
+        if (v->count > 1)
+            fprintf(f, ">\n      <Dimension start=\"%u\"/>\n    </%s>\n", v->count, r->is_real ? "Float64" : "Boolean");
+        else
+            fputs("/>\n", f);
+    }
+    fprintf(f, "    <Float64 name=\"%s\" valueReference=\"%d\" causality=\"local\" variability=\"continuous\" "
+               "initial=\"calculated\" description=\"%s\">\n      <Dimension start=\"%d\"/>\n    </Float64>\n",
+            WM3_EVENT_INDICATORS_NAME, WM3_VR_EVENT_INDICATORS, WM3_EVENT_INDICATORS_DESCRIPTION, WM_NZ);
+    fputs("  </ModelVariables>\n", f);
+    return 0;
+}
+
+static int write_structure3(FILE *f) {
+    fputs("  <ModelStructure>\n", f);
+    for (unsigned i = 0; i < layout3.n; i++) {
+        const Wm3Variable *v = &layout3.var[i];
+        if (strcmp(rows[v->first].causality, "output") != 0) continue;
+        fprintf(f, "    <Output valueReference=\"%u\" dependencies=\"", v->first);
+        if (put_dependencies3(f, v)) return 1;
+        fputs("\"/>\n", f);
+    }
+    for (unsigned i = 0; i < layout3.n; i++) {
+        const Wm3Variable *v = &layout3.var[i];
+        if (!rows[v->first].is_real || !derivative_of(rows[v->first].name)) continue;
+        fprintf(f, "    <ContinuousStateDerivative valueReference=\"%u\" dependencies=\"", v->first);
+        if (put_dependencies3(f, v)) return 1;
+        fputs("\"/>\n", f);
+    }
+    /* As in FMI 2.0: every initial unknown depends on all the parameters, so dependencies are left out. */
+    for (unsigned i = 0; i < layout3.n; i++) {
+        const Row *r = &rows[layout3.var[i].first];
+        const int listed = strcmp(r->causality, "output") == 0 || strcmp(r->causality, "calculatedParameter") == 0 ||
+                           (r->is_real && derivative_of(r->name) != NULL);
+        if (listed) fprintf(f, "    <InitialUnknown valueReference=\"%u\"/>\n", layout3.var[i].first);
+    }
+    fprintf(f, "    <EventIndicator valueReference=\"%d\"/>\n", WM3_VR_EVENT_INDICATORS);
+    fputs("  </ModelStructure>\n", f);
+    return 0;
+}
+
+static int write_fmi3(const char *md_path, const char *build_path) {
+    wm3_layout(&layout3);
+    FILE *b = fopen(build_path, "w");
+    if (!b) {
+        perror(build_path);
+        return 1;
+    }
+    fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+          "<fmiBuildDescription fmiVersion=\"3.0\">\n"
+          "  <BuildConfiguration modelIdentifier=\"WallMo3\">\n"
+          "    <SourceFileSet language=\"C99\">\n"
+          "      <SourceFile name=\"model.c\"/>\n      <SourceFile name=\"variables.c\"/>\n"
+          "      <SourceFile name=\"variables3.c\"/>\n      <SourceFile name=\"fmi3.c\"/>\n"
+          "    </SourceFileSet>\n    <Library name=\"m\"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n",
+          b);
+    if (fclose(b) != 0) return 1;
+    FILE *f = fopen(md_path, "w");
+    if (!f) {
+        perror(md_path);
+        return 1;
+    }
+    char guid[WM_GUID_SIZE];
+    wm_guid(guid);
+    static const char *caps = "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" "
+                              "providesDirectionalDerivatives=\"true\" providesAdjointDerivatives=\"true\"";
+    fprintf(f,
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<fmiModelDescription fmiVersion=\"3.0\" modelName=\"WallMo\" instantiationToken=\"%s\"\n"
+            "  description=\"Planar 3-joint arm of the WallMo wall-mounting robot (Sloth and Pedersen, IFAC 2017): "
+            "clamped actuators, end stops, holding torque and tool pose\"\n"
+            "  generationTool=\"WallMo fmu_src\" variableNamingConvention=\"structured\">\n",
+            guid);
+    fprintf(f, "  <ModelExchange modelIdentifier=\"WallMo3\" %s needsCompletedIntegratorStep=\"false\"/>\n", caps);
+    fprintf(f, "  <CoSimulation modelIdentifier=\"WallMo3\" %s canHandleVariableCommunicationStepSize=\"true\" "
+               "hasEventMode=\"false\" providesIntermediateUpdate=\"false\"/>\n", caps);
+    fputs("  <UnitDefinitions>\n", f);
+    for (size_t u = 0; u < N_UNITS; u++) {
+        if (!unit_used(u)) continue;
+        fprintf(f, "    <Unit name=\"%s\"><BaseUnit", units[u].name);
+        if (units[u].kg) fprintf(f, " kg=\"%d\"", units[u].kg);
+        if (units[u].m) fprintf(f, " m=\"%d\"", units[u].m);
+        if (units[u].s) fprintf(f, " s=\"%d\"", units[u].s);
+        if (units[u].rad) fprintf(f, " rad=\"%d\"", units[u].rad);
+        fputs("/></Unit>\n", f);
+    }
+    fputs("  </UnitDefinitions>\n", f);
+    fputs("  <LogCategories>\n"
+          "    <Category name=\"logEvents\" description=\"Events: saturation and end-stop changes\"/>\n"
+          "    <Category name=\"logStatusWarning\" description=\"Calls that return fmi3Warning\"/>\n"
+          "    <Category name=\"logStatusError\" description=\"Calls that return fmi3Error: wrong state, bad arguments\"/>\n"
+          "    <Category name=\"logCalls\" description=\"Every FMI call\"/>\n"
+          "  </LogCategories>\n",
+          f);
+    fputs("  <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"1e-4\"/>\n", f);
+    if (write_variables3(f) || write_structure3(f)) {
+        fclose(f);
+        return 1;
+    }
+    fputs("</fmiModelDescription>\n", f);
+    return fclose(f) == 0 ? 0 : 1;
+}
+
 int main(int argc, char **argv) {
+    if (argc == 4 && strcmp(argv[1], "--fmi3") == 0) return write_fmi3(argv[2], argv[3]);
     if (argc != 2) {
         fprintf(stderr, "usage: %s OUTPUT.xml\n", argv[0]);
         return 2;

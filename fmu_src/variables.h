@@ -110,6 +110,14 @@ enum WmValueReference { WM_REALS(WM_TAG) WM_BOOLEANS(WM_TAG) WM_N_VARIABLES };
 enum { WM_N_REALS = 0 WM_REALS(WM_COUNT), WM_N_BOOLEANS = 0 WM_BOOLEANS(WM_COUNT) };
 #undef WM_COUNT
 
+/* FMI 3.0 only.  Rows named BASE[1] .. BASE[n] in a row, of one type, causality, variability and initial, are one
+ * FMI 3.0 array variable BASE with the value reference of its first row (variables3.c); FMI 3.0 wants event
+ * indicators to be variables, so they are one more local Float64 array after the table. */
+#define WM3_VR_EVENT_INDICATORS WM_N_VARIABLES
+#define WM3_EVENT_INDICATORS_NAME "z"
+#define WM3_EVENT_INDICATORS_DESCRIPTION \
+    "Event indicators per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd"
+
 /* {xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx} and the terminating zero. */
 #define WM_GUID_SIZE 39
 

@@ -1,0 +1,522 @@
+"""One test per row of docs/fmi3.md: bad FMI 3.0 calls to WallMo3.
+
+Each bad call is made first in a forked child (the process must live), then here: the status is what FMI 3.0 asks,
+a message naming the problem reached logMessage (category logStatusError for an error, whatever
+fmi3SetDebugLogging says), and afterwards the instance is where the standard puts it: after fmi3Error progress and
+fmi3Terminate are refused, getters answer and fmi3Reset makes it usable again; a rejected instantiation returns
+NULL; a warning leaves the instance usable.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+from collections.abc import Callable
+from ctypes import c_bool, c_char_p, c_double, c_size_t, c_void_p
+from dataclasses import dataclass
+
+import pytest
+from fmi3_raw import ERROR, OK, WARNING, Instance, Library, floats, fmu3_path, vrs
+
+
+@pytest.fixture(scope="module")
+def lib() -> Library:
+    return Library(fmu3_path())
+
+
+@dataclass
+class Outcome:
+    status: int | None  # None: an instantiation, judged by `instance`
+    instance: Instance | None
+    messages: list[str]
+    after: str  # "error", "usable", "null"
+
+
+Case = Callable[[Library], Outcome]
+CASES: dict[str, tuple[Case, str]] = {}
+
+
+def case(row: str, needle: str) -> Callable[[Case], Case]:
+    def register(f: Case) -> Case:
+        CASES[row] = (f, needle)
+        return f
+
+    return register
+
+
+def _err(inst: Instance, status: int) -> Outcome:
+    return Outcome(status, inst, inst.errors, "error")
+
+
+def cs(lib: Library, stop: float | None = None) -> Instance:
+    return Instance(lib, cs=True).initialized(stop)
+
+
+def me(lib: Library) -> Instance:
+    return Instance(lib, cs=False).initialized()
+
+
+def _instantiate(lib: Library, **kw) -> Outcome:
+    sink: list = []
+    c, _cb = lib.instantiate_raw(kw.pop("cs", True), sink=sink, **kw)
+    if c:
+        lib.dll.fmi3FreeInstance(c)
+    return Outcome(None, None, [m.text for m in sink], "null" if not c else "usable")
+
+
+# ---------------------------------------------------------------- instantiation
+@case("wrong instantiation token", "does not match this FMU's")
+def _(lib):
+    return _instantiate(lib, token=b"{00000000-0000-0000-0000-000000000000}")
+
+
+@case("NULL instantiation token", "does not match")
+def _(lib):
+    return _instantiate(lib, token=b"", cs=False)
+
+
+@case("empty instance name", "instanceName must be non-empty")
+def _(lib):
+    return _instantiate(lib, name=b"   ")
+
+
+@case("NULL instance name", "instanceName must be non-empty")
+def _(lib):
+    return _instantiate(lib, name=None, cs=False)
+
+
+@case("eventModeUsed with hasEventMode=false", "no Event Mode")
+def _(lib):
+    return _instantiate(lib, event_mode_used=True)
+
+
+@case("required intermediate variables", "no intermediate update")
+def _(lib):
+    return _instantiate(lib, n_required=1)
+
+
+@case("bad resource location (relative, no trailing separator)", "resourcePath")
+def _(lib):
+    out = _instantiate(lib, resource=b"not/absolute")
+    out.after = "warning"
+    return out
+
+
+# ---------------------------------------------------------------- wrong state
+@case("doStep in Instantiated", "not allowed in state Instantiated")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.step(0.0, 1e-3))
+
+
+@case("doStep in Initialization Mode", "not allowed in state Initialization Mode")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0)
+    return _err(i, i.step(0.0, 1e-3))
+
+
+@case("doStep after Terminate", "not allowed in state Terminated")
+def _(lib):
+    i = cs(lib)
+    i.fmi3Terminate()
+    return _err(i, i.step(0.0, 1e-3))
+
+
+@case("GetFloat64 in Instantiated", "not allowed in state Instantiated")
+def _(lib):
+    i = Instance(lib)
+    out = (c_double * 3)()
+    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"]), 1, out, 3))
+
+
+@case("EnterInitializationMode twice", "not allowed in state")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
+
+
+@case("ExitInitializationMode before Enter", "not allowed in state Instantiated")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.fmi3ExitInitializationMode())
+
+
+@case("Terminate in Instantiated", "not allowed in state Instantiated")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.fmi3Terminate())
+
+
+@case("EnterEventMode / EnterStepMode in Co-Simulation (hasEventMode=false)", "not allowed in state Step Mode")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3EnterStepMode())
+
+
+@case("ME function on a CS instance (SetTime)", "not a function of Co-Simulation")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetTime(0.0))
+
+
+@case("CS function on an ME instance (DoStep)", "not a function of Model Exchange")
+def _(lib):
+    i = me(lib)
+    return _err(i, i.step(0.0, 1e-3))
+
+
+@case("UpdateDiscreteStates in Continuous-Time Mode", "not allowed in state Continuous-Time Mode")
+def _(lib):
+    i = me(lib)
+    b = (c_bool * 5)()
+    t = c_double()
+    return _err(i, i.fmi3UpdateDiscreteStates(*(ctypes.byref(b, k) for k in range(5)), ctypes.byref(t)))
+
+
+@case("SetContinuousStates in Event Mode", "not allowed in state Event Mode")
+def _(lib):
+    i = Instance(lib, cs=False)
+    i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0)
+    i.fmi3ExitInitializationMode()
+    return _err(i, i.fmi3SetContinuousStates(floats(*[0.0] * 6), 6))
+
+
+@case("Configuration Mode (no structural parameters)", "not allowed in state")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.fmi3EnterConfigurationMode())
+
+
+# ---------------------------------------------------------------- NULL pointers, unknown references, sizes
+@case("NULL valueReferences with nValueReferences > 0", "is NULL")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetFloat64(None, 1, (c_double * 3)(), 3))
+
+
+@case("NULL values", "is NULL")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, None, 3))
+
+
+@case("NULL FMUState pointer", "FMUState is NULL")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetFMUState(None))
+
+
+@case("NULL doStep output arguments", "output argument is NULL")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3DoStep(0.0, 1e-3, False, None, None, None, None))
+
+
+@case("NULL categories with nCategories > 0", "categories is NULL")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetDebugLogging(True, 2, None))
+
+
+@case("unknown log category", "unknown log category")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetDebugLogging(True, 1, (c_char_p * 1)(b"logNothing")))
+
+
+@case("unknown value reference", "9999 is not the value reference of a Float64")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetFloat64(vrs(9999), 1, (c_double * 1)(), 1))
+
+
+@case("value reference of an array element other than the first", "is not the value reference")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"] + 1), 1, (c_double * 1)(), 1))
+
+
+@case("value reference of another type (Float64 to GetBoolean)", "not the value reference of a Boolean")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetBoolean(vrs(lib.vr["q"]), 1, (c_bool * 3)(), 3))
+
+
+@case("nValues not the size of the arrays", "stand for 3 values, not nValues = 2")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"]), 1, (c_double * 3)(), 2))
+
+
+@case("a type the FMU has none of (GetInt32)", "the FMU has none")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetInt32(vrs(1), 1, (ctypes.c_int32 * 1)(), 1))
+
+
+@case("wrong number of continuous states", "the FMU has 6, not 5")
+def _(lib):
+    i = me(lib)
+    return _err(i, i.fmi3GetContinuousStateDerivatives((c_double * 6)(), 5))
+
+
+@case("directional derivative with a parameter as known", "m1 is not an input or a state")
+def _(lib):
+    i = me(lib)
+    return _err(
+        i,
+        i.fmi3GetDirectionalDerivative(
+            vrs(lib.vr["qdd"]), 1, vrs(lib.vr["m1"]), 1, floats(1.0), 1, (c_double * 3)(), 3
+        ),
+    )
+
+
+@case("adjoint derivative with an input as unknown", "is not an output, a state or a derivative")
+def _(lib):
+    i = me(lib)
+    return _err(
+        i,
+        i.fmi3GetAdjointDerivative(
+            vrs(lib.vr["tau_cmd"]), 1, vrs(lib.vr["q"]), 1, floats(1, 1, 1), 3, (c_double * 3)(), 3
+        ),
+    )
+
+
+# ---------------------------------------------------------------- NaN, Inf, absurd and fixed parameters
+@case("NaN input", "tau_cmd[1] = nan is not a finite number")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, floats(math.nan, 0, 0), 3))
+
+
+@case("Inf input", "tau_cmd[3] = inf is not a finite number")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, floats(0, 0, math.inf), 3))
+
+
+@case("NaN continuous state", "is not a finite number")
+def _(lib):
+    i = me(lib)
+    return _err(i, i.fmi3SetContinuousStates(floats(0, 0, 0, math.nan, 0, 0), 6))
+
+
+@case("Inf time (SetTime)", "is not a finite number")
+def _(lib):
+    i = me(lib)
+    return _err(i, i.fmi3SetTime(math.inf))
+
+
+@case("NaN startTime", "startTime nan is not a finite number")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, math.nan, False, 0.0))
+
+
+@case("stopTime before startTime", "must be a number not before startTime")
+def _(lib):
+    i = Instance(lib)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 1.0, True, 0.5))
+
+
+@case("absurd parameter: negative mass", "invalid parameter: m1")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3SetFloat64(vrs(lib.vr["m1"]), 1, floats(-1.0), 1)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
+
+
+@case("absurd parameter: q_min >= q_max", "invalid parameter")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3SetFloat64(vrs(lib.vr["q_min"]), 1, floats(2.0, 0.702, 0.0), 3)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
+
+
+@case("absurd parameter: h_int = 0", "invalid parameter: h_int")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3SetFloat64(vrs(lib.vr["h_int"]), 1, floats(0.0), 1)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
+
+
+@case("non-tunable parameter set after initialisation", "m1 is a fixed parameter and cannot be set in state Step Mode")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["m1"]), 1, floats(20.0), 1))
+
+
+@case("setting an output", "q[1] is not an input or a parameter")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["q"]), 1, floats(0, 0, 0), 3))
+
+
+# ---------------------------------------------------------------- doStep
+@case("doStep with a negative step", "must be a positive number")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.step(0.0, -1e-3))
+
+
+@case("doStep with a zero step", "must be a positive number")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.step(0.0, 0.0))
+
+
+@case("doStep with a NaN step", "must be a positive number")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.step(0.0, math.nan))
+
+
+@case("doStep with a huge step (1e300)", "takes more than 1e+08 substeps")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.step(0.0, 1e300))
+
+
+@case("doStep with a communication point that goes backwards", "is not the FMU's time")
+def _(lib):
+    i = cs(lib)
+    assert i.step(0.0, 1e-2) == OK
+    return _err(i, i.step(0.0, 1e-2))
+
+
+@case("doStep past the stop time", "goes past the stop time")
+def _(lib):
+    i = cs(lib, stop=0.01)
+    return _err(i, i.step(0.0, 0.02))
+
+
+# ---------------------------------------------------------------- FMU state bytes
+def _serialized(i: Instance) -> bytes:
+    s = c_void_p()
+    assert i.fmi3GetFMUState(ctypes.byref(s)) == OK
+    n = c_size_t()
+    i.fmi3SerializedFMUStateSize(s, ctypes.byref(n))
+    buf = (ctypes.c_uint8 * n.value)()
+    i.fmi3SerializeFMUState(s, buf, n.value)
+    i.fmi3FreeFMUState(ctypes.byref(s))
+    return bytes(buf)
+
+
+def _deserialize(i: Instance, data: bytes) -> int:
+    s = c_void_p()
+    buf = (ctypes.c_uint8 * max(len(data), 1)).from_buffer_copy(data or b"\0")
+    status = i.fmi3DeserializeFMUState(buf, len(data), ctypes.byref(s))
+    if s.value:
+        i.fmi3FreeFMUState(ctypes.byref(s))
+    return status
+
+
+@case("deserialize garbage bytes", "not an FMU state of this FMU")
+def _(lib):
+    i = cs(lib)
+    return _err(i, _deserialize(i, os.urandom(len(_serialized(i)))))
+
+
+@case("deserialize truncated bytes", "bytes given, an FMU state has")
+def _(lib):
+    i = cs(lib)
+    return _err(i, _deserialize(i, _serialized(i)[:-9]))
+
+
+@case("deserialize bytes with one flipped bit", "wrong header or checksum")
+def _(lib):
+    i = cs(lib)
+    data = bytearray(_serialized(i))
+    data[len(data) // 2] ^= 0x04
+    return _err(i, _deserialize(i, bytes(data)))
+
+
+@case("deserialize a Model Exchange state into a Co-Simulation instance", "of a Model Exchange instance")
+def _(lib):
+    m = me(lib)
+    data = _serialized(m)
+    m.free()
+    i = cs(lib)
+    return _err(i, _deserialize(i, data))
+
+
+@case("serialize into a buffer too small", "is below the")
+def _(lib):
+    i = cs(lib)
+    s = c_void_p()
+    i.fmi3GetFMUState(ctypes.byref(s))
+    buf = (ctypes.c_uint8 * 8)()
+    status = i.fmi3SerializeFMUState(s, buf, 8)
+    i.fmi3FreeFMUState(ctypes.byref(s))
+    return _err(i, status)
+
+
+@case("clock functions (the FMU has no clocks)", "has no clocks")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.fmi3GetClock(vrs(1), 1, (c_bool * 1)()))
+
+
+@pytest.mark.parametrize("row", list(CASES))
+def test_bad_call(lib: Library, row: str) -> None:
+    pid = os.fork()
+    if pid == 0:  # the call in a child first: it must not take the process down
+        code = 0
+        try:
+            CASES[row][0](lib)
+        except BaseException:
+            code = 3
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, f"the child died: {status}"
+
+    f, needle = CASES[row]
+    out = f(lib)
+    assert any(needle in m for m in out.messages), out.messages
+    if out.after == "null":
+        return
+    if out.after == "warning":
+        return
+    i = out.instance
+    assert i is not None
+    assert out.status == ERROR
+    assert any(m.category == "logStatusError" for m in i.records)
+    # In the error state: progress is refused, getters answer, fmi3Reset makes the instance usable again.
+    assert i.fmi3Terminate() == ERROR
+    if i.cs:
+        assert i.step(0.0, 1e-3) == ERROR
+    else:
+        assert i.fmi3EnterContinuousTimeMode() == ERROR
+    tau = (c_double * 3)()
+    assert i.fmi3GetFloat64(vrs(i.lib.vr["tau_cmd"]), 1, tau, 3) == OK
+    assert i.fmi3Reset() == OK
+    i.initialized()
+    if i.cs:
+        assert i.step(0.0, 1e-3) == OK
+        fresh = cs(i.lib)
+        assert fresh.step(0.0, 1e-3) == OK
+        assert i.get("q", 3) == fresh.get("q", 3)
+        fresh.free()
+    else:
+        assert i.fmi3GetContinuousStateDerivatives((c_double * 6)(), 6) == OK
+    i.free()
+
+
+def test_the_table_has_a_row_for_every_case() -> None:
+    """docs/fmi3.md lists every case here (by its row text) and has at least 30 rows."""
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[1] / "docs" / "fmi3.md").read_text()
+    missing = [row for row in CASES if f"| {row} |" not in doc]
+    assert not missing
+    assert len(CASES) >= 30
+
+
+def test_warning_resource_path_leaves_instance_usable(lib: Library) -> None:
+    sink: list = []
+    c, _cb = lib.instantiate_raw(True, resource=b"relative", sink=sink)
+    assert c and sink[0].status == WARNING and sink[0].category == "logStatusWarning"
+    lib.dll.fmi3FreeInstance(c)
