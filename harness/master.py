@@ -70,9 +70,7 @@ class Recording:
         self.orientation_error = np.zeros(len(self.data))
         for seg in self.segments:
             rows = slice(seg.start, seg.stop)
-            d, o = path_deviation(
-                seg.primitive, self["x"][rows], self["y"][rows], self["theta"][rows], self["s"][rows]
-            )
+            d, o = path_deviation(seg.primitive, self["x"][rows], self["y"][rows], self["theta"][rows])
             self.deviation[rows] = d
             self.orientation_error[rows] = o
 
