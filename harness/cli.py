@@ -12,6 +12,7 @@ import numpy as np
 from .generators import GENERATORS
 from .plant import FMUCallError, fmu_path
 from .scenario import Scenario, ScenarioError, list_shipped, shipped
+from .tuning.cli import add_margins_parser, add_tune_parser
 
 
 def _fmu_export(args: argparse.Namespace) -> int:
@@ -142,6 +143,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="out", help="output folder (default: out)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
+
+    add_margins_parser(sub)
+    add_tune_parser(sub)
 
     bench = sub.add_parser("bench", help="benchmarks of the plant FMU (medians, printed)")
     bench.add_argument("--quick", action="store_true", help="a short smoke run")

@@ -1,0 +1,1 @@
+"""Loop analysis and tuning of the joint velocity PIDs."""

@@ -1,0 +1,96 @@
+"""The ``wallmo margins`` and ``wallmo tune`` subcommands (registered by harness/cli.py's parser through
+:func:`add_margins_parser` and :func:`add_tune_parser`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
+from .analysis import FULL_GRID, SMALL_GRID, Grid, GridAnalysis, analyse
+
+GRIDS = {"full": FULL_GRID, "coarse": Grid(n=3, payloads=(0.0, 65.0, 130.0)), "small": SMALL_GRID}
+
+
+def _gains(args: argparse.Namespace) -> tuple[PIDGains, str]:
+    from .tune import read_gains
+
+    if args.gains == "paper":
+        return PAPER_GAINS, "Table 5 as printed (PAPER_GAINS)"
+    if args.gains == "default":
+        return PIDGains(), "the default gains PIDGains()"
+    return read_gains(args.gains), str(args.gains)
+
+
+def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> Path:
+    from .report import margins_markdown, plot_loops
+
+    out.mkdir(parents=True, exist_ok=True)
+    text = margins_markdown(a, title, pm, gm_db)
+    worst = min(a.sampled, key=lambda w: w.pm.pm if w.pm else 0.0)
+    op = worst.at.get("pm")
+    if op is not None:
+        files = plot_loops(op, a.gains, a.h, out)
+        text += "\nPlots at the worst phase-margin point: " + ", ".join(f.name for f in files) + "\n"
+    path = out / "margins.md"
+    path.write_text(text)
+    print(text)
+    print(f"wrote {path}")
+    return path
+
+
+def _margins(args: argparse.Namespace) -> int:
+    gains, label = _gains(args)
+    points = GRIDS[args.grid].points()
+    a = analyse(gains, args.step, points, step_limit=not args.no_step_limit)
+    _report(a, f"Margins of {label}", Path(args.out), args.pm, args.gm)
+    return 0 if a.meets(args.pm, args.gm) else 3
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from .tune import tune, write_gains
+
+    points = GRIDS[args.grid].points()
+    search = GRIDS["coarse"].points() if args.grid == "full" else None
+    result = tune(args.step, points, args.pm, args.gm, search_points=search)
+    comment = (
+        f"PI gains tuned by `wallmo tune --step {args.step:g}` for PM >= {args.pm:g} deg, GM >= {args.gm:g} dB over "
+        f"the {args.grid} grid ({len(points)} points)\nalpha = {result.alpha}, ratio = {result.ratio}; "
+        f"verified: {result.verified} (docs/tuning.md)"
+    )
+    path = write_gains(args.out, result.gains, comment)
+    print(f"wrote {path} (verified on the grid: {result.verified})")
+    a = analyse(result.gains, args.step, points, step_limit=True)
+    _report(a, f"Margins of the tuned gains ({path.name})", Path(args.report), args.pm, args.gm)
+    return 0 if result.verified else 3
+
+
+def _common(p: argparse.ArgumentParser, step: float) -> None:
+    p.add_argument("--step", type=float, default=step, help=f"communication step h in s (default {step:g})")
+    p.add_argument("--grid", choices=sorted(GRIDS), default="full",
+                   help="operating-point grid (full: 5x5x5 configurations x 7 payloads 0-130 kg)")
+    p.add_argument("--pm", type=float, default=60.0, help="target phase margin, deg (default 60)")
+    p.add_argument("--gm", type=float, default=10.0, help="target gain margin, dB (default 10)")
+
+
+def add_margins_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``margins``: the loop analysis of a gains file over the grid (table, plots)."""
+    p = subparsers.add_parser("margins", help="gain/phase/delay margins and stability of the joint PIDs over a grid")
+    p.add_argument("gains", nargs="?", default="default",
+                   help="a gains TOML file, 'default' (PIDGains()) or 'paper' (Table 5 as printed)")
+    _common(p, DEFAULT_STEP)
+    p.add_argument("--out", default="out/margins", help="report folder (default: out/margins)")
+    p.add_argument("--no-step-limit", action="store_true", help="skip the largest-stable-step search")
+    p.set_defaults(func=_margins)
+    return p
+
+
+def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``tune``: PI gains for a communication step and target margins, written as a gains file."""
+    p = subparsers.add_parser("tune", help="tune the joint PIDs for a communication step and target margins")
+    _common(p, 1e-3)
+    p.add_argument("--out", default="gains.toml", help="gains file to write (default: gains.toml)")
+    p.add_argument("--report", default="out/tune", help="report folder (default: out/tune)")
+    p.set_defaults(func=_tune)
+    return p

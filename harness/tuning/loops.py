@@ -1,0 +1,291 @@
+"""The joint velocity loops, continuous and sampled, closed exactly as the harness runs them.
+
+Controller (:class:`harness.controllers.JointPIDs`), per joint, at regulation (qd_ref = 0, so e = -qd and the
+derivative on the measurement or on the error act alike on the loop):
+
+* continuous: C(s) = kp + ki / s + kd N s / (s + N)   (N = inf is taken as ``N_INF_CONTINUOUS``);
+* sampled at h: C(z) = kp + ki h / (z - 1) + b (z - 1) / (z - a),  a = 1 / (1 + N h),  b = kd (1 - a) / h
+  (forward-Euler integrator, backward-difference derivative through the filter; N = inf: a = 0, b = kd / h).
+
+The master (harness.master.simulate) reads the outputs at t_k, computes u_k and holds it over [t_k, t_k + h]:
+the plant the controller sees is the zero-order-hold discretisation of the FMU's linear model, with no further
+delay (y_k = C x_k, x_{k+1} = A_d x_k + B_d u_k, u_k = -C(z) y_k).
+
+Loop transfer of joint j: L_j = C_j P_j, broken at joint j's torque input, with the other two joints either
+``"loops"`` (held by their own PIDs, the default: the margins of one loop of the multi-loop system) or
+``"free"`` (their torques fixed: the diagonal element of the 3 x 3 plant).  The outer operational-space loop
+(Fig. 7, P = 0.5 rad/s) is left open in L_j: it acts three decades below the velocity crossovers.  The
+closed-loop stability (``Margins.stable``, :func:`coupled_eigenvalues`) is that of the coupled three-joint loop
+*with* the outer loop, as in harness/stability.py.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.linalg import expm
+
+from ..controllers import PIDGains
+from ..kinematics import Geometry, jacobian
+from .linearise import OperatingPoint, shared
+from .margins import Margins, margins, ss_freqresp
+
+N_INF_CONTINUOUS = 1e6
+"""The derivative-filter bandwidth (rad/s) used for N = inf in continuous time (C(s) must be proper)."""
+
+PAPER_P = (0.5, 0.5, 1.0)
+"""Table 5's operational-space gain diag(P) of the outer loop (as harness.scenario.PAPER_P)."""
+
+OTHERS = ("loops", "free")
+
+
+def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Zero-order-hold discretisation (A_d, B_d) of xdot = A x + B u at step h (block matrix exponential)."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * h)
+    return E[:n, :n], E[:n, n:]
+
+
+def filter_coefficients(gains: PIDGains, h: float) -> tuple[float, np.ndarray]:
+    """(a, b) of the discrete derivative d_k = a d_{k-1} + b (x_k - x_{k-1}) as JointPIDs computes them."""
+    N = gains.derivative_filter
+    a = 0.0 if math.isinf(N) else 1.0 / (1.0 + N * h)
+    b = np.asarray(gains.kd, dtype=float) * (1.0 - a) / h
+    return a, b
+
+
+def pid_tf(gains: PIDGains, joint: int, h: float | None = None) -> control.TransferFunction:
+    """C(s) (h None) or C(z) at step h of joint 1..3, from the error e to the command u (module docstring)."""
+    j = joint - 1
+    kp, ki, kd = gains.kp[j], gains.ki[j], gains.kd[j]
+    if h is None:
+        N = N_INF_CONTINUOUS if math.isinf(gains.derivative_filter) else gains.derivative_filter
+        s = control.tf("s")
+        return kp + ki / s + kd * N * s / (s + N)
+    a, b = filter_coefficients(gains, h)
+    z = control.tf([1.0, 0.0], [1.0], dt=h)
+    return control.minreal(kp + ki * h / (z - 1) + b[j] * (z - 1) / (z - a), verbose=False)
+
+
+def plant_matrices(op: OperatingPoint, h: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A, B, C) of tau -> qd: continuous, or ZOH-discretised at h."""
+    if h is None:
+        return op.A, op.B, op.C
+    Ad, Bd = zoh(op.A, op.B, h)
+    return Ad, Bd, op.C
+
+
+def _controllers(gains: PIDGains, h: float | None) -> tuple[np.ndarray, ...]:
+    """(Ac, Be, Bs, Cc, De, Ds) of the three PIDs, u = Cc xc + De e + Ds sigma with the PI part on the error e and
+    the derivative on sigma (-qd or e).  Continuous: xi' = e, xf' = -N xf + sigma, u = kp e + ki xi +
+    kd N (sigma - N xf).  Sampled: x1' = x1 + e, x2' = a x2 + sigma, u = kp e + ki h x1 + b sigma + b (a - 1) x2,
+    i.e. kp + ki h / (z - 1) on e and b (z - 1) / (z - a) on sigma: JointPIDs' law with two states a joint."""
+    kp, ki, kd = (np.asarray(g, dtype=float) for g in (gains.kp, gains.ki, gains.kd))
+    Z, I3 = np.zeros((3, 3)), np.eye(3)
+    if h is None:
+        N = N_INF_CONTINUOUS if math.isinf(gains.derivative_filter) else gains.derivative_filter
+        Ac = np.block([[Z, Z], [Z, -N * I3]])
+        Cc = np.hstack([np.diag(ki), np.diag(-kd * N * N)])
+        Ds = np.diag(kd * N)
+    else:
+        a, b = filter_coefficients(gains, h)
+        Ac = np.block([[I3, Z], [Z, a * I3]])
+        Cc = np.hstack([np.diag(ki * h), np.diag(b * (a - 1.0))])
+        Ds = np.diag(b)
+    Be = np.vstack([I3, Z])
+    Bs = np.vstack([Z, I3])
+    return Ac, Be, Bs, Cc, np.diag(kp), Ds
+
+
+def loop_system(
+    op: OperatingPoint,
+    gains: PIDGains,
+    h: float | None = None,
+    K: np.ndarray | None = None,
+    open_joint: int | None = None,
+    others: str = "loops",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three joint loops with the outer loop qd_ref = -K dq (K None: none), continuous or sampled at h.
+
+    ``open_joint`` None: (A_cl, -, -), the closed loop's system / transition matrix over (dx, controller states).
+    ``open_joint`` j: the loop broken at joint j's torque, (A, B, C) from the torque injected there to minus the
+    command joint j's PID computes, i.e. L_j, the other joints closed by their PIDs (``others="loops"``) or with
+    their torques fixed (``"free"``)."""
+    if others not in OTHERS:
+        raise ValueError(f"others = {others!r}: one of {OTHERS}")
+    Ap, Bp, _ = plant_matrices(op, h)
+    Ac, Be, Bs, Cc, De, Ds = _controllers(gains, h)
+    K = np.zeros((3, 3)) if K is None else np.asarray(K, dtype=float)
+    E = np.hstack([-K, -np.eye(3)])  # e = qd_ref - qd = -K dq - dqd
+    S = np.hstack([np.zeros((3, 3)), -np.eye(3)]) if gains.derivative_on_measurement else E
+    Dx = De @ E + Ds @ S  # u = Cc xc + Dx dx
+    Bxc = Be @ E + Bs @ S  # xc' = Ac xc + Bxc dx
+    if open_joint is None:
+        Pi = np.eye(3)
+    else:
+        keep = np.zeros(3) if others == "free" else np.ones(3)
+        keep[open_joint - 1] = 0.0
+        Pi = np.diag(keep)
+    n, nc = Ap.shape[0], Ac.shape[0]
+    A = np.zeros((n + nc, n + nc))
+    A[:n, :n] = Ap + Bp @ Pi @ Dx
+    A[:n, n:] = Bp @ Pi @ Cc
+    A[n:, :n] = Bxc
+    A[n:, n:] = Ac
+    if open_joint is None:
+        return A, np.zeros((n + nc, 0)), np.zeros((0, n + nc))
+    j = open_joint - 1
+    B = np.vstack([Bp[:, [j]], np.zeros((nc, 1))])
+    C = -np.hstack([Dx[[j], :], Cc[[j], :]])
+    return A, B, C
+
+
+
+@dataclass(frozen=True)
+class Loop:
+    """The loop transfer L_j = C_j P_j of one joint as a state-space model (A, B, C, D), sampled at ``dt``
+    (None: continuous)."""
+
+    joint: int
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: float
+    dt: float | None
+    others: str
+
+    def freqresp(self, w: np.ndarray) -> np.ndarray:
+        """L(jw) (or L(e^{jwh})) on the frequencies w (rad/s)."""
+        resp = self.__dict__.get("_resp")
+        if resp is None:
+            resp = ss_freqresp(self.A, self.B, self.C, self.D, self.dt)
+            object.__setattr__(self, "_resp", resp)
+        return resp(w)
+
+    def system(self) -> control.StateSpace:
+        """L as a python-control StateSpace (dt = 0 continuous, else the step)."""
+        return control.ss(self.A, self.B, self.C, self.D, dt=0 if self.dt is None else self.dt)
+
+
+def outer_gain(geometry: Geometry, q: Sequence[float], P: Sequence[float] = PAPER_P) -> np.ndarray:
+    """K = J^-1 diag(P) J: the outer loop linearised through the Jacobian, qd_ref = -K dq."""
+    J = np.asarray(jacobian(geometry, q), dtype=float)
+    return np.linalg.solve(J, np.diag(np.asarray(P, dtype=float)) @ J)
+
+
+def closed_loop_matrix(
+    Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, gains: PIDGains, h: float
+) -> np.ndarray:
+    """The 15 x 15 transition matrix of the coupled sampled loop, z = (dq, dqd, I, D_{k-1}, sigma_{k-1}):
+
+    e = -K dq - dqd; u = kp e + I + D; I' = I + ki h e; D = a D_{k-1} + b (sigma - sigma_{k-1}) with
+    sigma = e or -dqd; x' = A_d x + B_d u (harness/stability.py's model)."""
+    kp, ki = (np.diag(np.asarray(g, dtype=float)) for g in (gains.kp, gains.ki))
+    a, bv = filter_coefficients(gains, h)
+    b = np.diag(bv)
+    I3, Z3 = np.eye(3), np.zeros((3, 3))
+    Ce = np.hstack([-K, -I3, Z3, Z3, Z3])
+    Cs = np.hstack([Z3, -I3, Z3, Z3, Z3]) if gains.derivative_on_measurement else Ce
+    CI = np.hstack([Z3, Z3, I3, Z3, Z3])
+    CD = np.hstack([Z3, Z3, Z3, I3, Z3])
+    Csig = np.hstack([Z3, Z3, Z3, Z3, I3])
+    Dk = a * CD + b @ (Cs - Csig)
+    u = kp @ Ce + CI + Dk
+    X = np.hstack([Ad, np.zeros((6, 9))]) + Bd @ u
+    Inext = CI + ki * h @ Ce
+    return np.vstack([X, Inext, Dk, Cs])
+
+
+def joint_loop(
+    op: OperatingPoint,
+    gains: PIDGains,
+    joint: int,
+    h: float | None = None,
+    others: str = "loops",
+    P: Sequence[float] | None = PAPER_P,
+    geometry: Geometry | None = None,
+) -> Loop:
+    """The loop transfer L_j of joint 1..3 broken at its torque, continuous (h None) or at the communication step
+    h, with the outer loop diag(P) closed (None: left open) and the other joints as ``others``."""
+    K = None if P is None else outer_gain(geometry or shared().geometry, op.q, P)
+    A, B, C = loop_system(op, gains, h, K, joint, others)
+    return Loop(joint, A, B, C, 0.0, h, others)
+
+
+def coupled_eigenvalues(
+    op: OperatingPoint,
+    gains: PIDGains,
+    geometry: Geometry,
+    h: float | None = None,
+    P: Sequence[float] | None = PAPER_P,
+) -> np.ndarray:
+    """Eigenvalues of the coupled three-joint loop with the outer loop diag(P) (continuous: s-plane, sorted by
+    decreasing real part; at step h: z-plane, by decreasing magnitude)."""
+    K = None if P is None else outer_gain(geometry, op.q, P)
+    lam = np.linalg.eigvals(loop_system(op, gains, h, K)[0])
+    return lam[np.argsort(-lam.real)] if h is None else lam[np.argsort(-np.abs(lam))]
+
+
+
+def is_stable(lam: np.ndarray, h: float | None) -> bool:
+    """Continuous: every Re(lambda) < 0; discrete: every |lambda| < 1."""
+    return bool(np.all(lam.real < 0.0)) if h is None else bool(np.all(np.abs(lam) < 1.0))
+
+
+def spectral_radius(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float,
+                    P: Sequence[float] | None = PAPER_P) -> float:
+    """The spectral radius of the coupled sampled loop at step h (< 1: stable)."""
+    return float(np.abs(coupled_eigenvalues(op, gains, geometry, h, P)[0]))
+
+
+def largest_stable_step(
+    op: OperatingPoint,
+    gains: PIDGains,
+    geometry: Geometry,
+    P: Sequence[float] = PAPER_P,
+    h_min: float = 1e-6,
+    h_max: float = 0.1,
+    n_scan: int = 60,
+    rtol: float = 1e-4,
+) -> float:
+    """The largest h such that the coupled sampled loop is stable at every step in [h_min, h]: a logarithmic scan
+    for the first unstable step, then bisection to ``rtol``.  0 if unstable already at h_min, h_max if stable
+    over the whole scan."""
+    hs = np.logspace(math.log10(h_min), math.log10(h_max), n_scan)
+    if spectral_radius(op, gains, geometry, hs[0], P) >= 1.0:
+        return 0.0
+    for k in range(1, n_scan):
+        if spectral_radius(op, gains, geometry, hs[k], P) >= 1.0:
+            lo, hi = hs[k - 1], hs[k]
+            while hi / lo - 1.0 > rtol:
+                mid = math.sqrt(lo * hi)
+                if spectral_radius(op, gains, geometry, mid, P) < 1.0:
+                    lo = mid
+                else:
+                    hi = mid
+            return float(lo)
+    return float(h_max)
+
+
+def joint_margins(
+    op: OperatingPoint,
+    gains: PIDGains,
+    geometry: Geometry,
+    h: float | None = None,
+    others: str = "loops",
+    P: Sequence[float] = PAPER_P,
+) -> list[Margins]:
+    """The margins of the three joint loops at one operating point, each with the coupled loop's stability."""
+    stable = is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
+    out = []
+    for j in (1, 2, 3):
+        L = joint_loop(op, gains, j, h, others, P, geometry)
+        out.append(margins(L.freqresp, dt=h).with_stability(stable))
+    return out

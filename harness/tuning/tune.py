@@ -1,0 +1,168 @@
+"""Tuning of the joint velocity PIDs for a communication step h and target margins over the whole grid.
+
+Method (loop shaping on the worst-case plants, verified exactly on the sampled loop):
+
+Seen from its torque, joint j is an inertia, P_j(s) ~ 1 / (J_j s) above a few rad/s (gravity and friction act
+below 10 rad/s), with J_j between J_lo (the other joints free: 1 / (M^-1)_jj, the lightest) and J_hi (the other
+joints locked: M_jj, the heaviest) over the grid.  The controller is a PI (kd = 0: on an inertia a derivative term
+only adds high-frequency gain, which the sample-and-hold turns into lost gain margin):
+
+    kp_j = alpha J_lo,j / h        (crossover w_c = alpha / h at the lightest inertia)
+    ki_j = kp_j / T_i,j,  T_i,j = r J_hi,j / kp_j   (r / w_c at the heaviest inertia)
+
+so alpha sets how close the fastest crossover comes to the sampling (the hold costs w h / 2 rad of phase and the
+Nyquist frequency caps the gain margin) and r how far below the slowest crossover the PI zero sits (its phase lag
+at the crossover is atan(1 / r)).  For each joint, alpha is searched from 0.8 down (geometric steps of 0.85) and
+r over (1, 1.5, 2, 3, 4, 6, 8) for the first pair whose *sampled* loop (ZOH at h, the discrete PID exactly
+as JointPIDs runs it, the other joints held by their loops, the outer loop closed) meets the targets at every
+grid point with the coupled loop stable; the joints are searched in turn, three sweeps at most, until all pass
+together.  With a coarse ``search_points`` grid the result is verified on the full grid and a joint that fails
+there has its alpha lowered by 0.85 until all pass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import PIDGains
+from .analysis import point_margins
+from .linearise import OperatingPoint, shared
+
+ALPHAS = tuple(0.8 * 0.85**k for k in range(28))
+RATIOS = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The result of :func:`tune`: the gains and the design parameters per joint."""
+
+    gains: PIDGains
+    h: float
+    pm: float
+    gm_db: float
+    alpha: tuple[float, float, float]
+    ratio: tuple[float, float, float]
+    j_lo: tuple[float, float, float]
+    j_hi: tuple[float, float, float]
+    verified: bool
+
+
+def inertia_range(points: Sequence[OperatingPoint]) -> tuple[np.ndarray, np.ndarray]:
+    """(J_lo, J_hi) per joint over the points: min 1 / (M^-1)_jj and max M_jj."""
+    lo = np.full(3, math.inf)
+    hi = np.zeros(3)
+    for op in points:
+        minv = op.B[3:, :]
+        lo = np.minimum(lo, 1.0 / np.diag(minv))
+        hi = np.maximum(hi, np.diag(op.inertia()))
+    return lo, hi
+
+
+def pi_gains(alpha: Sequence[float], ratio: Sequence[float], j_lo: Sequence[float], j_hi: Sequence[float],
+             h: float, base: PIDGains | None = None) -> PIDGains:
+    """The PI gains of the method (module docstring); the other fields (filter, anti-windup, ...) from ``base``."""
+    kp = tuple(float(alpha[j] * j_lo[j] / h) for j in range(3))
+    ki = tuple(float(kp[j] ** 2 / (ratio[j] * j_hi[j])) for j in range(3))
+    base = base or PIDGains()
+    return replace(base, kp=kp, ki=ki, kd=(0.0, 0.0, 0.0))
+
+
+def _passes(gains: PIDGains, h: float, points: Sequence[OperatingPoint], joint: int, others: str,
+            pm: float, gm_db: float, order: list[int]) -> bool:
+    """Joint ``joint``'s sampled loop meets the targets at every point (failing points first, moved to the front
+    of ``order``)."""
+    geometry = shared().geometry
+    for pos, k in enumerate(order):
+        stable, (m,) = point_margins(points[k], gains, geometry, h, others, joints=(joint,))
+        if not (m.meets(pm, gm_db) and (others == "free" or stable)):
+            order.insert(0, order.pop(pos))
+            return False
+    return True
+
+
+def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: float = 10.0,
+         base: PIDGains | None = None, search_points: Sequence[OperatingPoint] | None = None) -> Tuning:
+    """PI gains for communication step h that meet phase margin >= pm deg and gain margin >= gm_db dB at every
+    operating point in ``points`` (module docstring for the method).  ``search_points`` (e.g. a coarser grid)
+    speeds up the search; the result is then verified on ``points`` and alpha lowered where it fails."""
+    if not points:
+        raise ValueError("no operating points to tune on")
+    full = list(points)
+    points = list(search_points) if search_points else full
+    j_lo, j_hi = inertia_range(full)
+    alpha = [0.2, 0.2, 0.2]
+    ratio = [4.0, 4.0, 4.0]
+    verified = False
+    for _sweep in range(3):
+        for j in range(3):
+            order = list(range(len(points)))
+            for a in ALPHAS:
+                hit = False
+                for r in RATIOS:
+                    al, ra = list(alpha), list(ratio)
+                    al[j], ra[j] = a, r
+                    g = pi_gains(al, ra, j_lo, j_hi, h, base)
+                    if _passes(g, h, points, j + 1, "loops", pm, gm_db, order):
+                        alpha[j], ratio[j], hit = a, r, True
+                        break
+                if hit:
+                    break
+        g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
+        if all(_passes(g, h, points, j + 1, "loops", pm, gm_db, list(range(len(points)))) for j in range(3)):
+            verified = True
+            break
+    if search_points:
+        verified = False
+        for _ in range(20):
+            g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
+            failing = [j for j in range(3)
+                       if not _passes(g, h, full, j + 1, "loops", pm, gm_db, list(range(len(full))))]
+            if not failing:
+                verified = True
+                break
+            for j in failing:
+                alpha[j] *= 0.85
+    g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
+    return Tuning(g, h, pm, gm_db, (alpha[0], alpha[1], alpha[2]), (ratio[0], ratio[1], ratio[2]),
+                  (float(j_lo[0]), float(j_lo[1]), float(j_lo[2])), (float(j_hi[0]), float(j_hi[1]), float(j_hi[2])),
+                  verified)
+
+
+def _fmt(v: float) -> str:
+    if math.isinf(v):
+        return "inf"
+    return repr(float(v))
+
+
+def gains_toml(gains: PIDGains, comment: str = "") -> str:
+    """The gains as a ``[control] gains = "file.toml"`` file (harness.scenario's format)."""
+    lines = [f"# {line}" for line in comment.splitlines()] if comment else []
+    lines += [
+        f"kp = [{', '.join(_fmt(v) for v in gains.kp)}]",
+        f"ki = [{', '.join(_fmt(v) for v in gains.ki)}]",
+        f"kd = [{', '.join(_fmt(v) for v in gains.kd)}]",
+        f"derivative_filter = {_fmt(gains.derivative_filter)}",
+        f"anti_windup = {'true' if gains.anti_windup else 'false'}",
+        f"derivative_on_measurement = {'true' if gains.derivative_on_measurement else 'false'}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def write_gains(path: str | Path, gains: PIDGains, comment: str = "") -> Path:
+    """Write a gains file; returns its path."""
+    path = Path(path)
+    path.write_text(gains_toml(gains, comment))
+    return path
+
+
+def read_gains(path: str | Path) -> PIDGains:
+    """Read a gains file exactly as a scenario's ``[control] gains = "file.toml"`` is read (harness.scenario)."""
+    from ..scenario import _pid_gains, _read_toml, _Table
+
+    path = Path(path).resolve()
+    return _pid_gains(_Table(_read_toml(path, str(path)), str(path)))
