@@ -10,19 +10,20 @@ from pathlib import Path
 import numpy as np
 
 from .generators import GENERATORS
-from .plant import FMUCallError, fmu_path
+from .plant import FMI_VERSIONS, FMUCallError, fmu_path
 from .scenario import Scenario, ScenarioError, list_shipped, shipped
 from .tuning.cli import add_margins_parser, add_tune_parser
 
 
 def _fmu_export(args: argparse.Namespace) -> int:
+    source = fmu_path(args.fmi_version)
     dest = Path(args.path)
     if dest.is_dir():
-        dest = dest / "WallMo.fmu"
+        dest = dest / source.name
     if dest.suffix != ".fmu":
         print(f"wallmo: {dest} should end in .fmu", file=sys.stderr)
         return 2
-    shutil.copyfile(fmu_path(), dest)
+    shutil.copyfile(source, dest)
     print(f"wrote {dest}")
     return 0
 
@@ -76,7 +77,9 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rule = args.generator or scenario.generator
-    rec = run_scenario(scenario, rule=rule, progress=not args.quiet, realtime=args.realtime)
+    rec = run_scenario(
+        scenario, rule=rule, progress=not args.quiet, realtime=args.realtime, fmi_version=args.fmi_version
+    )
     stem = f"{scenario.name}_{rule}"
     rec.write_csv(out / f"{stem}.csv")
     plot_run(rec, scenario.resolved_model_description(), out / f"{stem}.png", title=f"{scenario.name}: {rule}")
@@ -92,7 +95,7 @@ def _compare(args: argparse.Namespace) -> int:
     print("| generator | max deviation [mm] | max orientation error [mrad] | saturated steps | s at the end |")
     print("|---|---|---|---|---|")
     for rule in GENERATORS:
-        rec = run_scenario(scenario, rule=rule, progress=False)
+        rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
         sat = rec.data[:, -3:].any(axis=1)
         print(
             f"| {rule} | {1e3 * rec.deviation.max():.3f} | {1e3 * np.abs(rec.orientation_error).max():.3f} | "
@@ -102,7 +105,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    args.scenario, args.generator, args.realtime, args.set = "lift", None, False, []
+    args.scenario, args.generator, args.realtime, args.set, args.fmi_version = "lift", None, False, [], 2
     return _run(args)
 
 
@@ -113,13 +116,21 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_fmi_version(
+    parser: argparse.ArgumentParser, text: str = "co-simulate WallMo.fmu (2, default) or WallMo3.fmu (3)"
+) -> None:
+    """Add ``--fmi-version {2,3}`` to one subcommand's parser."""
+    parser.add_argument("--fmi-version", type=int, choices=FMI_VERSIONS, default=2, help=text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="wallmo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     fmu = sub.add_parser("fmu", help="the arm FMU").add_subparsers(dest="fmu_command", required=True)
-    export = fmu.add_parser("export", help="write WallMo.fmu for other FMI tools")
+    export = fmu.add_parser("export", help="write WallMo.fmu (or WallMo3.fmu) for other FMI tools")
+    _add_fmi_version(export, "which FMU: 2 for WallMo.fmu (default), 3 for WallMo3.fmu")
     export.add_argument("path", help="file (.fmu) or folder to write to")
     export.set_defaults(func=_fmu_export)
 
@@ -129,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default="out", help="output folder (default: out)")
     run.add_argument("--realtime", action="store_true", help="pace the run at wall-clock speed")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_fmi_version(run)
     run.add_argument(
         "--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter, e.g. m_payload=130"
     )
@@ -137,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="run a scenario with every generator and print a table")
     compare.add_argument("scenario", help="a scenario TOML file or a shipped one")
     compare.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter")
+    _add_fmi_version(compare)
     compare.set_defaults(func=_compare)
 
     demo = sub.add_parser("demo", help="the paper's Lift experiment with the saturation-aware generator")

@@ -347,9 +347,14 @@ def scenario_inputs(
 
 
 def run_scenario(
-    scenario: Scenario, rule: str | None = None, progress: bool = False, realtime: bool = False
+    scenario: Scenario,
+    rule: str | None = None,
+    progress: bool = False,
+    realtime: bool = False,
+    fmi_version: int = 2,
 ) -> Recording:
-    """Co-simulate a scenario from rest (``rule`` overrides its generator)."""
+    """Co-simulate a scenario from rest (``rule`` overrides its generator) on the FMU of ``fmi_version``
+    (2: WallMo.fmu, 3: WallMo3.fmu; :func:`harness.plant.fmu_path`)."""
     parameters, control, modes, alpha = scenario_inputs(scenario, rule)
-    with Plant(parameters=parameters) as plant:
+    with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
         return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)

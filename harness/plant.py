@@ -1,16 +1,27 @@
 """The arm FMU seen from Python: fmpy loads and initialises it, the step loop calls its C functions directly.
 
-Every value reference comes from the FMU's modelDescription.xml, looked up by variable name; the names are the
-FMU's interface (fmu_src/variables.h).
+Either build of the FMU runs: WallMo.fmu (FMI 2.0) or WallMo3.fmu (FMI 3.0, docs/fmi3.md), chosen with
+``fmi_version`` or read from the model description's ``fmiVersion``.  The harness speaks the FMI 2.0 names
+throughout (``q[1]``, ``kf[2]``).  FMI 3.0 has arrays instead (``q``, ``kf``), so the plant keeps an *element view*
+of the model description (:func:`element_view`): one variable per value, an array's elements named as in FMI 2.0,
+each mapped to the array that holds it and its position there.  For FMI 2.0 the view is the description itself.
 
-The step loop's four calls (fmi2SetReal, fmi2DoStep, fmi2GetReal, fmi2GetBoolean) go straight to the shared
-library with prepared ctypes arguments (:class:`StepCalls`): fmpy's ``fmi2*`` methods are Python wrappers that
-look the function up, convert every argument through ``argtypes`` and check the status, which costs more than the
-C model's step itself.  Their status is checked here instead (:meth:`Plant.check`).
+Every value reference comes from the FMU's modelDescription.xml, looked up by variable name (for FMI 3.0 the
+array's); the names are the FMU's interface (fmu_src/variables.h, fmu_src/variables3.c).
+
+The step loop's four calls go straight to the shared library with prepared ctypes arguments (:class:`StepCalls`):
+fmpy's ``fmi2*``/``fmi3*`` methods are Python wrappers that look the function up, convert every argument through
+``argtypes`` and check the status, which costs more than the C model's step itself.  Their status is checked here
+instead (:meth:`Plant.check`).  For FMI 2.0 the StepCalls functions are the library's fmi2SetReal, fmi2DoStep,
+fmi2GetReal and fmi2GetBoolean themselves.  For FMI 3.0 they are small closures with the same signatures that call
+the library's fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with prepared ctypes arguments (the
+value counts, doStep's output flags, a C bool buffer copied into the FMI 2.0 flags layout) and check the status
+under the FMI 3.0 name; a loop written for FMI 2.0 (harness.master.simulate) runs unchanged on either.
 """
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import os
 import shutil
@@ -19,7 +30,7 @@ from collections.abc import Callable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from types import TracebackType
-from typing import NamedTuple
+from typing import Any, ClassVar, NamedTuple, NoReturn
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
@@ -33,10 +44,16 @@ from fmpy.fmi2 import (
     fmi2Real,
     fmi2ValueReference,
 )
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.model_description import ModelDescription, ScalarVariable
 
 FMU_ENV = "WALLMO_FMU"
-"""Environment variable that points the harness at another build of the FMU."""
+"""Environment variable that points the harness at another build of the FMI 2.0 FMU."""
+FMU3_ENV = "WALLMO_FMU3"
+"""Environment variable that points the harness at another build of the FMI 3.0 FMU."""
+FMI_VERSIONS = (2, 3)
+"""The FMI versions the harness has an FMU for."""
+_FMU_FILES = {2: ("WallMo.fmu", FMU_ENV), 3: ("WallMo3.fmu", FMU3_ENV)}
 
 N_JOINTS = 3
 INPUTS = tuple(f"tau_cmd[{i}]" for i in range(1, N_JOINTS + 1))
@@ -57,21 +74,32 @@ BOOLEAN_OUTPUTS = (*(f"saturated[{i}]" for i in range(1, 4)), *(f"at_limit[{i}]"
 Q, QD, TAU, TAU_HOLD, POSE = 0, 3, 6, 9, 12
 
 
-def fmu_path() -> Path:
-    """The FMU file: $WALLMO_FMU if set, else the one built and installed with the package."""
-    override = os.environ.get(FMU_ENV)
+def fmu_path(fmi_version: int = 2) -> Path:
+    """The FMU file of one FMI version (2: WallMo.fmu, 3: WallMo3.fmu): $WALLMO_FMU (or $WALLMO_FMU3) if set, else
+    the one built and installed with the package."""
+    if fmi_version not in _FMU_FILES:
+        raise ValueError(
+            f"FMI version {fmi_version!r}: the harness has FMUs for FMI {' and '.join(map(str, FMI_VERSIONS))}"
+        )
+    filename, env = _FMU_FILES[fmi_version]
+    override = os.environ.get(env)
     if override:
         path = Path(override)
         if not path.is_file():
-            raise FileNotFoundError(f"{FMU_ENV}={override} is not a file")
+            raise FileNotFoundError(f"{env}={override} is not a file")
         return path
-    path = Path(str(resources.files("harness").joinpath("WallMo.fmu")))
+    path = Path(str(resources.files("harness").joinpath(filename)))
     if not path.is_file():
         raise FileNotFoundError(
-            f"no WallMo.fmu beside the harness package ({path}); `pip install .` builds and installs it, "
-            f"or point {FMU_ENV} at a build"
+            f"no {filename} beside the harness package ({path}); `pip install .` builds and installs it, "
+            f"or point {env} at a build"
         )
     return path
+
+
+def fmi_major(md: ModelDescription) -> int:
+    """The FMI major version of a model description (2 or 3)."""
+    return int(str(md.fmiVersion).split(".")[0])
 
 
 def variables_by_name(md: ModelDescription) -> dict[str, ScalarVariable]:
@@ -80,8 +108,54 @@ def variables_by_name(md: ModelDescription) -> dict[str, ScalarVariable]:
 
 
 def start_values(md: ModelDescription, causality: str = "parameter") -> dict[str, float]:
-    """Start values of every variable of one causality (parameters by default) as floats."""
+    """Start values of every variable of one causality (parameters by default) as floats; for FMI 3.0 take the
+    :func:`element_view` (an array's start is several numbers)."""
     return {v.name: float(v.start) for v in md.modelVariables if v.causality == causality and v.start is not None}
+
+
+class Element(NamedTuple):
+    """Where one value of the element view lives: at ``index`` (from 0) of the FMU's ``variable``, which holds
+    ``size`` values (1 for a scalar, whose element is the variable itself)."""
+
+    variable: ScalarVariable
+    index: int
+    size: int
+
+
+def element_view(md: ModelDescription) -> tuple[ModelDescription, dict[str, Element]]:
+    """The model description with one variable per value, and each such variable's :class:`Element` by name.
+
+    An FMI 3.0 array ``BASE`` of n values becomes ``BASE[1]`` .. ``BASE[n]`` (the FMI 2.0 names), copies of the
+    array with its i-th start value and no dimensions; they keep the array's value reference, which only stands
+    for the whole array.  A description without arrays (FMI 2.0) is returned as it is.  Only one-dimensional
+    arrays of fixed size are split (the WallMo FMU has no others).
+    """
+    elements: dict[str, Element] = {}
+    flat: list[ScalarVariable] = []
+    for var in md.modelVariables:
+        if not var.dimensions:
+            elements[var.name] = Element(var, 0, 1)
+            flat.append(var)
+            continue
+        if len(var.dimensions) != 1 or var.dimensions[0].start is None:
+            raise ValueError(f"variable {var.name}: only one-dimensional arrays of fixed size are supported")
+        size = int(var.dimensions[0].start)
+        starts: list[str | None] = [None] * size if var.start is None else list(str(var.start).split())
+        if len(starts) != size:
+            raise ValueError(f"variable {var.name} has {size} values but {len(starts)} start values")
+        for i, start in enumerate(starts):
+            element = copy.copy(var)
+            element.name = f"{var.name}[{i + 1}]"
+            element.start = start
+            element.dimensions = []
+            element.shape = ()
+            elements[element.name] = Element(var, i, size)
+            flat.append(element)
+    if len(flat) == len(md.modelVariables):
+        return md, elements
+    view = copy.copy(md)
+    view.modelVariables = flat
+    return view, elements
 
 
 class FMUCallError(RuntimeError):
@@ -90,14 +164,20 @@ class FMUCallError(RuntimeError):
 
 _STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 WARNING = 1
-"""fmi2Warning: the highest status that is not an error (fmpy's rule too)."""
+"""fmi2Warning / fmi3Warning: the highest status that is not an error (fmpy's rule too)."""
 
 
 class StepCalls(NamedTuple):
     """The raw C functions of one FMU instance and their prepared arguments, for a step loop that calls them
     itself: ``set_real(component, input_vr, n_inputs, values)``, ``do_step(component, time, h, 1)`` (time and h
     as :data:`fmi2Real` objects), ``get_real(component, real_vr, n_real, values)`` and ``get_boolean(component,
-    flag_vr, n_flags, values)``.  Each returns the fmi2Status as an int; pass a nonzero one to ``check``.
+    flag_vr, n_flags, values)``, ``values`` laid out as Plant.tau_cmd, Plant.real and Plant.flags.  Each returns
+    the status as an int; pass a nonzero one to ``check``.
+
+    ``n_inputs``, ``n_real`` and ``n_flags`` count value references: for FMI 2.0 one per value (3, 15, 6), for
+    FMI 3.0 one per variable, an array being one (tau_cmd; q, qd, tau, tau_hold, x, y, theta; saturated,
+    at_limit: 1, 7, 2).  The FMI 3.0 functions supply the value counts themselves and check their status (an
+    error raises FMUCallError naming the fmi3 function).
 
     The functions have no ``argtypes``: every argument must already be a ctypes object (or an int), which is what
     makes them cheap.  They are only valid while the plant is open.
@@ -117,6 +197,11 @@ class StepCalls(NamedTuple):
     check: Callable[[int, str], None]
 
 
+def _format_message(status: int, category: bytes, message: str) -> str:
+    label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+    return f"[{label}] {category.decode(errors='replace')}: {message}"
+
+
 def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
     """FMI 2.0 callbacks of one instance whose logger hands each message to ``sink``; keep the result alive as
     long as the instance.
@@ -127,9 +212,7 @@ def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
     """
 
     def logger(env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
-        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-        text = message.decode(errors="replace").replace("%%", "%")
-        sink(f"[{label}] {category.decode(errors='replace')}: {text}")
+        sink(_format_message(status, category, message.decode(errors="replace").replace("%%", "%")))
 
     callbacks = fmi2CallbackFunctions()
     callbacks.logger = fmi2CallbackLoggerTYPE(logger)
@@ -138,50 +221,228 @@ def make_callbacks(sink: Callable[[str], None]) -> fmi2CallbackFunctions:
     return callbacks
 
 
+def make_log_message(sink: Callable[[str], None]) -> Callable[[object, int, bytes, bytes], None]:
+    """An FMI 3.0 logMessage callback of one instance that hands each message to ``sink`` in the format of
+    :func:`make_callbacks` (FMI 3.0 passes the message as is; fmpy's FMU3Slave.instantiate wraps it and keeps it
+    alive with the instance)."""
+
+    def log_message(env: object, status: int, category: bytes, message: bytes) -> None:
+        sink(_format_message(status, category or b"", (message or b"").decode(errors="replace")))
+
+    return log_message
+
+
+class _Interface:
+    """What differs between FMI 2.0 and FMI 3.0 for one plant: the fmpy class and how it is instantiated,
+    set up and initialised, Float64 get and set by value reference, and the step loop's four functions."""
+
+    version: ClassVar[int]
+    functions: ClassVar[tuple[str, str, str, str]]
+    """The C names of set_real, do_step, get_real and get_boolean, for error messages."""
+
+    def instantiate(self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]) -> Any:
+        """A new instance of the FMU unpacked in ``unzipdir`` whose log messages go to ``sink``."""
+        raise NotImplementedError
+
+    def setup(self, fmu: Any, start_time: float) -> None:
+        """What comes before the parameters are set (FMI 2.0: the experiment's start time)."""
+
+    def initialize(self, fmu: Any, start_time: float) -> None:
+        """Enter and exit Initialization Mode."""
+        raise NotImplementedError
+
+    def get_float(self, fmu: Any, refs: list[int], n_values: int) -> list[float]:
+        """The ``n_values`` Real / Float64 values of the variables ``refs``."""
+        raise NotImplementedError
+
+    def set_float(self, fmu: Any, refs: list[int], values: list[float]) -> None:
+        """Set the Real / Float64 variables ``refs`` (every value of each)."""
+        raise NotImplementedError
+
+    def step_functions(
+        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
+        fail: Callable[[str], NoReturn],
+    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
+        """set_real, do_step, get_real and get_boolean with the signatures of :class:`StepCalls`; ``n_values``
+        counts the values of inputs, Real outputs and flags."""
+        raise NotImplementedError
+
+
+class _FMI2(_Interface):
+    """FMI 2.0: the library's own functions, fmpy's FMU2Slave."""
+
+    version = 2
+    functions = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean")
+
+    def instantiate(
+        self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]
+    ) -> FMU2Slave:
+        fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self._callbacks = make_callbacks(sink)  # alive as long as the instance
+        fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
+        return fmu
+
+    def setup(self, fmu: FMU2Slave, start_time: float) -> None:
+        fmu.setupExperiment(startTime=start_time)
+
+    def initialize(self, fmu: FMU2Slave, start_time: float) -> None:
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+
+    def get_float(self, fmu: FMU2Slave, refs: list[int], n_values: int) -> list[float]:
+        return list(fmu.getReal(refs))
+
+    def set_float(self, fmu: FMU2Slave, refs: list[int], values: list[float]) -> None:
+        fmu.setReal(refs, values)
+
+    def step_functions(
+        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
+        fail: Callable[[str], NoReturn],
+    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
+        # Fresh function pointers (dll[name], not dll.name: fmpy has set argtypes on those and keeps using them).
+        set_real, do_step, get_real, get_boolean = (dll[name] for name in self.functions)
+        return set_real, do_step, get_real, get_boolean
+
+
+class _FMI3(_Interface):
+    """FMI 3.0: fmpy's FMU3Slave, and closures over the library's fmi3 functions for the step loop."""
+
+    version = 3
+    functions = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3GetBoolean")
+
+    def instantiate(
+        self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]
+    ) -> FMU3Slave:
+        fmu = FMU3Slave(
+            guid=md.instantiationToken,
+            unzipDirectory=unzipdir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        fmu.instantiate(loggingOn=False, logMessage=make_log_message(sink))
+        return fmu
+
+    def initialize(self, fmu: FMU3Slave, start_time: float) -> None:
+        fmu.enterInitializationMode(startTime=start_time)
+        fmu.exitInitializationMode()
+
+    def get_float(self, fmu: FMU3Slave, refs: list[int], n_values: int) -> list[float]:
+        return list(fmu.getFloat64(refs, nValues=n_values))
+
+    def set_float(self, fmu: FMU3Slave, refs: list[int], values: list[float]) -> None:
+        fmu.setFloat64(refs, values)
+
+    def step_functions(
+        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
+        fail: Callable[[str], NoReturn],
+    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
+        set_name, step_name, get_name, boolean_name = self.functions
+        set_float64, do_step3, get_float64, get_boolean3 = (dll[name] for name in self.functions)
+        n_in, n_real, n_flags = (ctypes.c_size_t(n) for n in n_values)
+        terminate = fmi3Boolean()
+        event_handling, early_return, last_time = fmi3Boolean(), fmi3Boolean(), fmi3Float64()
+        p_event, p_terminate, p_early, p_last = (
+            ctypes.pointer(event_handling), ctypes.pointer(terminate), ctypes.pointer(early_return),
+            ctypes.pointer(last_time),
+        )  # fmt: skip
+        bools = (fmi3Boolean * n_values[2])()
+
+        def set_real(
+            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
+        ) -> int:
+            status = set_float64(component, refs, n_refs, values, n_in)
+            if status:
+                check(status, set_name)
+            return status
+
+        def do_step(component: ctypes.c_void_p, time: fmi3Float64, h: fmi3Float64, no_prior: int) -> int:
+            status = do_step3(component, time, h, no_prior, p_event, p_terminate, p_early, p_last)
+            if status:
+                check(status, step_name)
+            if terminate.value:
+                fail(f"{step_name} asked to terminate the simulation (last successful time {last_time.value!r})")
+            return status
+
+        def get_real(
+            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
+        ) -> int:
+            status = get_float64(component, refs, n_refs, values, n_real)
+            if status:
+                check(status, get_name)
+            return status
+
+        def get_boolean(
+            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
+        ) -> int:
+            status = get_boolean3(component, refs, n_refs, bools, n_flags)
+            if status:
+                check(status, boolean_name)
+            values[:] = bools  # C bools into the caller's fmi2Boolean layout
+            return status
+
+        return set_real, do_step, get_real, get_boolean
+
+
+_INTERFACES: dict[int, type[_Interface]] = {2: _FMI2, 3: _FMI3}
+
+
 class Plant:
-    """One Co-Simulation instance of the arm, initialised and ready to step.
+    """One Co-Simulation instance of the arm, initialised and ready to step, on an FMI 2.0 or FMI 3.0 FMU.
 
     ``real`` and ``flags`` are ctypes arrays refreshed by :meth:`step` and :meth:`read`, laid out as REAL_OUTPUTS
-    and BOOLEAN_OUTPUTS; the step loop indexes them with the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds
-    the raw FMI functions for a loop that calls them itself (master.simulate); such a loop keeps ``time``,
-    ``real`` and ``flags`` up to date when it is done.
+    and BOOLEAN_OUTPUTS (``flags`` as :data:`fmi2Boolean` for either version); the step loop indexes them with
+    the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds the raw FMI functions for a loop that calls them
+    itself (master.simulate); such a loop keeps ``time``, ``real`` and ``flags`` up to date when it is done.
+
+    ``model_description`` and ``variables`` are the element view (FMI 2.0 names for either version; for FMI 2.0
+    the FMU's description itself), ``fmu_description`` the description as the FMU has it and ``elements`` where
+    each named value lives (:func:`element_view`).
     """
 
     def __init__(
         self,
         path: Path | str | None = None,
+        fmi_version: int | None = None,
         parameters: Mapping[str, float] | None = None,
         start_time: float = 0.0,
         instance_name: str = "wallmo",
         logger: Callable[[str], None] | None = None,
     ) -> None:
-        """Load, instantiate and initialise the FMU at ``path`` (default: :func:`fmu_path`) with ``parameters``
-        set by name; ``logger`` also receives each message the FMU logs (they are kept in ``log``)."""
-        self.path = Path(path) if path is not None else fmu_path()
-        self.model_description = read_model_description(str(self.path))
+        """Load, instantiate and initialise the FMU at ``path`` (default: :func:`fmu_path` of ``fmi_version``,
+        FMI 2.0 if that is None too) with ``parameters`` set by name; ``logger`` also receives each message the
+        FMU logs (they are kept in ``log``).  The FMI version is the FMU's ``fmiVersion``; a ``fmi_version`` that
+        differs from it is refused."""
+        self.path = Path(path) if path is not None else fmu_path(2 if fmi_version is None else fmi_version)
+        self.fmu_description = read_model_description(str(self.path))
+        self.fmi_version = fmi_major(self.fmu_description)
+        if fmi_version is not None and fmi_version != self.fmi_version:
+            raise ValueError(f"{self.path} is an FMI {self.fmu_description.fmiVersion} FMU, not FMI {fmi_version}")
+        if self.fmi_version not in _INTERFACES:
+            raise ValueError(f"{self.path}: FMI {self.fmu_description.fmiVersion} is not supported")
+        self._fmi = _INTERFACES[self.fmi_version]()
+        self.model_description, self.elements = element_view(self.fmu_description)
         self.variables = variables_by_name(self.model_description)
+        self._parameter_values: dict[str, list[float]] = {}
         self.log: list[str] = []
         self._sink = logger
-        self._callbacks = make_callbacks(self._record)
         self._unzipdir = extract(str(self.path), unzipdir=tempfile.mkdtemp(prefix="wallmo-fmu-"))
-        self._fmu = FMU2Slave(
-            guid=self.model_description.guid,
-            unzipDirectory=self._unzipdir,
-            modelIdentifier=self.model_description.coSimulation.modelIdentifier,
-            instanceName=instance_name,
-        )
+        self._fmu = self._fmi.instantiate(self.fmu_description, self._unzipdir, instance_name, self._record)
         self._closed = False
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=False)
         self.time = float(start_time)
         try:
-            self._fmu.setupExperiment(startTime=self.time)
+            self._fmi.setup(self._fmu, self.time)
             if parameters:
                 self.set_parameters(parameters)
-            self._fmu.enterInitializationMode()
-            self._fmu.exitInitializationMode()
+            self._fmi.initialize(self._fmu, self.time)
         except FMICallException as e:
+            message = self._explain(e)  # before close(), whose fmiTerminate may log another message
             self.close()
-            raise FMUCallError(self._explain(e)) from None
+            raise FMUCallError(message) from None
         except Exception:
             self.close()
             raise
@@ -192,23 +453,24 @@ class Plant:
         self.tau_cmd = (fmi2Real * len(INPUTS))()
         self.real = (fmi2Real * len(REAL_OUTPUTS))()
         self.flags = (fmi2Boolean * len(BOOLEAN_OUTPUTS))()
-        # Fresh function pointers from the library (dll[name], not dll.name: fmpy has set argtypes on those and
-        # keeps using them), called with ctypes objects only.
-        dll = self._fmu.dll
+        set_real, do_step, get_real, get_boolean = self._fmi.step_functions(
+            self._fmu.dll, (len(INPUTS), len(REAL_OUTPUTS), len(BOOLEAN_OUTPUTS)), self.check, self._fail
+        )
         self.calls = StepCalls(
             component=ctypes.c_void_p(self._fmu.component),
-            set_real=dll["fmi2SetReal"],
-            do_step=dll["fmi2DoStep"],
-            get_real=dll["fmi2GetReal"],
-            get_boolean=dll["fmi2GetBoolean"],
+            set_real=set_real,
+            do_step=do_step,
+            get_real=get_real,
+            get_boolean=get_boolean,
             input_vr=self._input_vr,
-            n_inputs=ctypes.c_size_t(len(INPUTS)),
+            n_inputs=ctypes.c_size_t(len(self._input_vr)),
             real_vr=self._real_vr,
-            n_real=ctypes.c_size_t(len(REAL_OUTPUTS)),
+            n_real=ctypes.c_size_t(len(self._real_vr)),
             flag_vr=self._flag_vr,
-            n_flags=ctypes.c_size_t(len(BOOLEAN_OUTPUTS)),
+            n_flags=ctypes.c_size_t(len(self._flag_vr)),
             check=self.check,
         )
+        self._names = self._fmi.functions
         self._c_time = fmi2Real()
         self._c_h = fmi2Real()
         self.read()
@@ -222,9 +484,13 @@ class Plant:
         """The failed call and the FMU's last message."""
         return f"{error} {self.log[-1] if self.log else ''}".strip()
 
+    def _fail(self, message: str) -> NoReturn:
+        """Raise FMUCallError with ``message`` and the FMU's last logged message."""
+        raise FMUCallError(f"{message} {self.log[-1] if self.log else ''}".strip())
+
     def check(self, status: int, function: str) -> None:
         """Raise FMUCallError, with the FMU's last logged message, if ``status`` returned by ``function`` is worse
-        than fmi2Warning."""
+        than a warning."""
         if status > WARNING or status < 0:
             raise FMUCallError(self._explain(FMICallException(function=function, status=status)))
 
@@ -233,27 +499,66 @@ class Plant:
             raise ValueError(f"the plant {self.path.name} is closed")
 
     def _vr_array(self, names: Sequence[str], causality: str) -> ctypes.Array:
-        refs = []
+        """The value references of the variables holding ``names``, in order: one per FMI 2.0 variable, one per
+        FMI 3.0 array (whose elements must all be there, one after the other in order)."""
+        found = []
         for name in names:
-            var = self.variables.get(name)
-            if var is None or var.causality != causality:
+            element = self.elements.get(name)
+            if element is None or element.variable.causality != causality:
                 raise ValueError(f"the FMU {self.path} has no {causality} named {name}")
-            refs.append(var.valueReference)
+            found.append(element)
+        refs = []
+        k = 0
+        while k < len(found):
+            first = found[k]
+            run = found[k : k + first.size]
+            if [(e.variable, e.index) for e in run] != [(first.variable, i) for i in range(first.size)]:
+                raise ValueError(
+                    f"{', '.join(names[k : k + first.size])}: not the array {first.variable.name} in order"
+                )
+            refs.append(first.variable.valueReference)
+            k += first.size
         return (fmi2ValueReference * len(refs))(*refs)
 
     def set_parameters(self, parameters: Mapping[str, float]) -> None:
-        """Set parameters by name before initialisation; unknown names and non-parameters are refused."""
+        """Set parameters by name before initialisation; unknown names and non-parameters are refused.  Setting
+        one element of an FMI 3.0 array sets the array, its other elements as set before or at their start."""
+        arrays: dict[str, tuple[ScalarVariable, list[float]]] = {}
         for name, value in parameters.items():
             var = self.variables.get(name)
             if var is None:
                 raise ValueError(f"the FMU has no variable {name!r}")
             if var.causality != "parameter":
                 raise ValueError(f"{name} is a {var.causality}, not a parameter")
-            self._fmu.setReal([var.valueReference], [float(value)])
+            element = self.elements[name]
+            base = element.variable
+            if base.name not in arrays:
+                values = self._parameter_values.get(base.name)
+                if values is None:  # an array's other elements keep their start values (a scalar has none)
+                    values = [float(s) for s in str(base.start).split()] if element.size > 1 else [0.0]
+                arrays[base.name] = (base, list(values))
+            arrays[base.name][1][element.index] = float(value)
+        if not arrays:
+            return
+        refs = [base.valueReference for base, _ in arrays.values()]
+        self._fmi.set_float(self._fmu, refs, [v for _, values in arrays.values() for v in values])
+        for name, (_, values) in arrays.items():
+            self._parameter_values[name] = values
 
     def get(self, names: Sequence[str]) -> list[float]:
         """Any Real variables by name (parameters, calculated parameters, outputs, locals); not for the step loop."""
-        return self._fmu.getReal([self.variables[n].valueReference for n in names])
+        elements = [self.elements[n] for n in names]
+        offsets: dict[int, int] = {}
+        refs: list[int] = []
+        n_values = 0
+        for element in elements:
+            vr = element.variable.valueReference
+            if vr not in offsets:
+                offsets[vr] = n_values
+                refs.append(vr)
+                n_values += element.size
+        values = self._fmi.get_float(self._fmu, refs, n_values)
+        return [values[offsets[e.variable.valueReference] + e.index] for e in elements]
 
     def set_tau_cmd(self, tau1: float, tau2: float, tau3: float) -> None:
         """Set the commanded joint efforts (N m, N, N m), held over the next step."""
@@ -265,7 +570,7 @@ class Plant:
         c = self.calls
         status = c.set_real(c.component, c.input_vr, c.n_inputs, t)
         if status:
-            self.check(status, "fmi2SetReal")
+            self.check(status, self._names[0])
 
     def step(self, h: float) -> None:
         """Advance the FMU by one communication step h and read its outputs.
@@ -278,7 +583,7 @@ class Plant:
         self._c_h.value = h
         status = c.do_step(c.component, self._c_time, self._c_h, 1)
         if status:
-            self.check(status, "fmi2DoStep")
+            self.check(status, self._names[1])
         self.time += h
         self.read()
 
@@ -288,10 +593,10 @@ class Plant:
         c = self.calls
         status = c.get_real(c.component, c.real_vr, c.n_real, self.real)
         if status:
-            self.check(status, "fmi2GetReal")
+            self.check(status, self._names[2])
         status = c.get_boolean(c.component, c.flag_vr, c.n_flags, self.flags)
         if status:
-            self.check(status, "fmi2GetBoolean")
+            self.check(status, self._names[3])
 
     def close(self) -> None:
         """Terminate and free the instance and remove the unpacked FMU."""

@@ -1,8 +1,10 @@
 """harness.plant.Plant: parameters by name, the raw C calls of the step loop, errors carrying the FMU's message,
-its own log per instance, and the life cycle (close, context manager)."""
+its own log per instance, and the life cycle (close, context manager).  On WallMo.fmu (FMI 2.0, the default);
+tests/test_plant_fmi3.py has the same on WallMo3.fmu."""
 
 from __future__ import annotations
 
+import ctypes
 from pathlib import Path
 
 import pytest
@@ -15,6 +17,7 @@ from harness.plant import (
     TAU_HOLD,
     FMUCallError,
     Plant,
+    fmu_path,
     start_values,
 )
 
@@ -78,6 +81,24 @@ def test_raw_calls_agree_with_fmpys_methods() -> None:
             assert [bool(f) for f in raw.flags] == list(fmu.getBoolean(flag_vr))
         assert raw.time == t
         assert any(raw.flags[0:3]), "the command should saturate a joint"
+
+
+def test_fmi2_is_the_default_and_steps_through_the_library_itself(plant: Plant, fmu_file: Path) -> None:
+    """The FMI 2.0 step loop calls the library's own functions (no Python in between) and the element view is
+    the model description itself."""
+    assert fmu_path() == fmu_path(2) == fmu_file == plant.path
+    assert plant.fmi_version == 2
+    assert plant.model_description is plant.fmu_description
+    calls = plant.calls
+    for function in (calls.set_real, calls.do_step, calls.get_real, calls.get_boolean):
+        assert isinstance(function, ctypes._CFuncPtr)
+        assert function.argtypes is None
+
+
+def test_initialisation_error_carries_the_fmus_message() -> None:
+    with pytest.raises(FMUCallError, match="fmi2EnterInitializationMode failed") as error:
+        Plant(parameters={"m1": -1.0})
+    assert "invalid parameter: m1 = -1 must be positive" in str(error.value)
 
 
 def test_step_error_carries_the_fmus_message(plant: Plant) -> None:
