@@ -69,3 +69,15 @@ def test_three_step_installation_of_fig5() -> None:
         )
     assert rec.deviation.max() < 1.5e-3
     assert rec["theta"][-1] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_realtime_pace_follows_the_wall_clock() -> None:
+    """With the real-time pace on, a 1 s scenario takes at least 1 s of wall time (it runs ~7x faster without)."""
+    import time
+
+    from harness.cli import _scenario
+    from harness.master import run_scenario
+
+    t0 = time.perf_counter()
+    run_scenario(_scenario("lift"), realtime=True)
+    assert time.perf_counter() - t0 >= 0.99
