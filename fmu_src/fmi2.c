@@ -211,7 +211,6 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn) {
-    (void)fmuResourceLocation; /* the FMU has no resources */
     (void)visible;
     if (!functions) return NULL;
 #define REJECT(...)                                            \
@@ -248,6 +247,12 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     for (int i = 0; i < N_LOG_CATEGORIES; i++) c->log_on[i] = loggingOn || i == LOG_ERROR || i == LOG_WARNING;
     wm_set_defaults(&c->model);
     c->initial_stale = true;
+    /* The FMU has no resources and never reads the location, so a bad one is only a warning; FMI 2.0 (2.1.5)
+     * asks for a URI ("file:///..."), and NULL or empty says there are none. */
+    if (fmuResourceLocation && fmuResourceLocation[0] && strncmp(fmuResourceLocation, "file:", 5) != 0)
+        log_to(c, LOG_WARNING, fmi2Warning,
+               "fmi2Instantiate: fmuResourceLocation '%.200s' is not a file: URI; the FMU has no resources and "
+               "does not read it", fmuResourceLocation);
     return c;
 }
 

@@ -183,10 +183,11 @@ class Library:
         guid: bytes | None,
         callbacks: fmi2CallbackFunctions | None,
         logging_on: bool = False,
+        resource_location: bytes | None = b"",
     ) -> int | None:
         """fmi2Instantiate exactly as given (None for NULL); the component address or None."""
         functions = byref(callbacks) if callbacks is not None else None
-        return self.dll.fmi2Instantiate(name, fmu_type, guid, b"", functions, 0, int(logging_on))
+        return self.dll.fmi2Instantiate(name, fmu_type, guid, resource_location, functions, 0, int(logging_on))
 
     def instance(self, kind: int = CO_SIMULATION, name: str = "wallmo", logging_on: bool = False) -> Instance:
         """A new instance in Instantiated."""

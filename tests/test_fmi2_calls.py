@@ -1250,3 +1250,27 @@ def test_version_and_platform(lib: Library) -> None:
     """fmi2GetVersion and fmi2GetTypesPlatform answer without an instance (FMI 2.0 section 2.1.4)."""
     assert lib.dll.fmi2GetVersion() == b"2.0"
     assert lib.dll.fmi2GetTypesPlatform() == b"default"
+
+
+@pytest.mark.parametrize(
+    ("location", "warned"),
+    [(b"file:///tmp/wallmo/resources/", False), (b"", False), (None, False), (b"not a uri", True)],
+)
+def test_resource_location(lib: Library, location: bytes | None, warned: bool) -> None:
+    """The FMU has no resources: any resource location gives a usable instance; one that is not a file: URI
+    (FMI 2.0 section 2.1.5 asks for a URI) is reported with an fmi2Warning message."""
+    records: list[Message] = []
+    callbacks = make_callbacks(records.append)
+    component = lib.instantiate_raw(b"wallmo", CS, lib.guid.encode(), callbacks, resource_location=location)
+    assert component
+    try:
+        assert lib.dll.fmi2SetupExperiment(component, 0, 0.0, 0.0, 0, 0.0) == OK
+        assert lib.dll.fmi2EnterInitializationMode(component) == OK
+        assert lib.dll.fmi2ExitInitializationMode(component) == OK
+    finally:
+        lib.dll.fmi2FreeInstance(component)
+    warnings = [str(m) for m in records if m.status == 1]
+    if warned:
+        assert warnings and "fmuResourceLocation" in warnings[0] and "not a file: URI" in warnings[0]
+    else:
+        assert records == []
