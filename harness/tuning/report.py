@@ -118,7 +118,8 @@ def plot_loops(op: OperatingPoint, gains: PIDGains, h: float, out: Path, stem: s
         axN[j - 1].set_ylim(-2, 2)
         axN[j - 1].set_title(f"joint {j}: Nyquist")
         axN[j - 1].legend(fontsize=7)
-    fig.suptitle(f"Bode at q = {op.q}, {op.payload:g} kg")
+    where = "(" + ", ".join(f"{v:.3f}" for v in op.q) + f"), {op.payload:g} kg"
+    fig.suptitle(f"Bode at q = {where}")
     fig.tight_layout()
     figN.tight_layout()
     for f, name in ((fig, f"{stem}_bode.png"), (figN, f"{stem}_nyquist.png")):
