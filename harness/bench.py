@@ -200,11 +200,26 @@ def closed_loop(
     )
 
 
+def step_speedup(repeats: int = 5, fast: str = "lift_1ms", reference: str = "lift") -> tuple[float, float]:
+    """Wall seconds of two shipped scenarios (by default the Lift with the tuned 1 ms gains against the Lift at the
+    default 5e-5 s step), medians of interleaved runs: (fast, reference)."""
+    from .master import run_scenario
+    from .scenario import Scenario, shipped
+
+    a, b = Scenario.load(shipped(fast)), Scenario.load(shipped(reference))
+    fast_s, ref_s = [], []
+    for _ in range(repeats):
+        fast_s.append(_median_seconds(lambda: run_scenario(a), 1))
+        ref_s.append(_median_seconds(lambda: run_scenario(b), 1))
+    return statistics.median(fast_s), statistics.median(ref_s)
+
+
 def report(quick: bool = False) -> str:
     """Run the plant and closed-loop benchmarks and return the figures as text (``quick`` for a smoke run)."""
     ns = internal_step_ns(span=0.01 if quick else 0.2, repeats=3 if quick else 7)
     lists, wrapped, raw = do_step_us(steps=200 if quick else 20000, repeats=2 if quick else 5)
     cl = closed_loop(steps=500 if quick else None, repeats=1 if quick else 7)
+    fast, ref = step_speedup(repeats=1 if quick else 5)
     return "\n".join(
         [
             f"C model, one internal RK4 step (median):                   {ns:8.1f} ns",
@@ -217,5 +232,7 @@ def report(quick: bool = False) -> str:
             f"  (replay identical: {'yes' if cl.replay_identical else 'NO'})",
             f"  Python (loop less replay):                                {cl.python_us:8.2f} us",
             f"  real-time factor (simulated s per wall s):                {cl.realtime_factor:8.1f} x",
+            f"lift_1ms (tuned gains, h = 1 ms) against lift (h = 5e-5 s): {ref / fast:8.1f} x faster"
+            f" ({1e3 * fast:.1f} ms against {1e3 * ref:.1f} ms)",
         ]
     )

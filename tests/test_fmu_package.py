@@ -81,4 +81,4 @@ def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path) -> None:
 def test_benchmark_runs() -> None:
     """The benchmark is run by hand for its figures; this only checks that it runs and prints them."""
     text = bench.report(quick=True)
-    assert "ns" in text and "us" in text and "closed loop" in text and len(text.splitlines()) == 9
+    assert "ns" in text and "us" in text and "closed loop" in text and len(text.splitlines()) == 10

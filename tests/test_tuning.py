@@ -35,6 +35,8 @@ WORST_Q = (-0.073136, 0.712, 0.031415926535897934)  # the full grid's corner tha
 TUNED_1MS = PIDGains(kp=(5309.830404055026, 5445.812417845303, 982.3751171999617),
                      ki=(54181.11845469036, 99519.70768576534, 8376.658553868807), kd=(0.0, 0.0, 0.0))
 """`wallmo tune --step 1e-3` on the full grid (docs/tuning.md)."""
+DEV_1MS = 3.6e-3
+"""Lift at 1 ms with harness/scenarios/gains/tuned_1ms.toml deviates 3.57 mm from its path (docs/tuning.md)."""
 
 
 # -- linearisation ------------------------------------------------------------------------------------------------
@@ -202,3 +204,54 @@ def test_margins_command_small_grid(tmp_path: Path) -> None:
     text = (tmp_path / "margins.md").read_text()
     assert "| 1 | sampled" in text and "Joint 3:" in text
     assert (tmp_path / "loops_bode.png").is_file() and (tmp_path / "loops_nyquist.png").is_file()
+
+
+# -- 1 ms: integral refinement, the gain-margin cap on kp, the shipped Lift at 1 ms ---------------------------------
+def test_maximise_integral_raises_ki_within_margins() -> None:
+    """On the small grid, raising each ki to its margin limit gives larger integral gains than the heuristic
+    ki = kp^2 / (r J_hi), and the result still meets PM >= 60 deg, GM >= 10 dB at every point."""
+    from harness.tuning.tune import maximise_integral
+
+    points = SMALL_GRID.points()
+    base = tune(1e-3, points, maximise_ki=False)
+    g, ok = maximise_integral(base.gains, 1e-3, points)
+    assert ok and g.kp == base.gains.kp and g.kd == (0.0, 0.0, 0.0)
+    assert g.ki[0] > 1.5 * base.gains.ki[0]
+    assert analyse(g, 1e-3, points, step_limit=False, continuous=False).meets(60.0, 10.0)
+
+
+def test_shipped_1ms_gains_kp_capped_by_light_end() -> None:
+    """The shipped 1 ms gains keep GM >= 10 dB on joint 1 at the lightest point (0 kg, arm folded: J_lo = 10.6
+    kg m^2); 25 % more kp1, or a derivative term adding kd N = 25 % of kp1, loses it there."""
+    from dataclasses import replace
+
+    from harness.scenario import shipped
+    from harness.tuning.analysis import point_margins
+
+    g = read_gains(shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml")
+    op = linearise(WORST_Q, payload=0.0)
+    geometry = shared().geometry
+    _, (m,) = point_margins(op, g, geometry, 1e-3, joints=(1,))
+    assert m.gm_db >= 10.0
+    more_kp = replace(g, kp=(1.25 * g.kp[0], *g.kp[1:]))
+    kd = 0.25 * g.kp[0] / g.derivative_filter
+    with_d = replace(g, kd=(kd, 0.0, 0.0))
+    for bad in (more_kp, with_d):
+        _, (m,) = point_margins(op, bad, geometry, 1e-3, joints=(1,))
+        assert m.gm_db < 10.0
+
+
+def test_lift_1ms_shipped_scenario() -> None:
+    """lift_1ms.toml (h = h_int = 1 ms, the shipped tuned gains): stable, reaches its target at rest, and the path
+    deviation is the documented 3.x mm (1.5 mm is out of reach with fixed gains meeting the margins,
+    docs/tuning.md).  Its speed against lift.toml is a benchmark figure (`wallmo bench`), not asserted here."""
+    from harness.master import run_scenario
+    from harness.scenario import Scenario, shipped
+
+    fast, ref = Scenario.load(shipped("lift_1ms")), Scenario.load(shipped("lift"))
+    assert (fast.step, dict(fast.parameters)["h_int"]) == (1e-3, 1e-3)
+    assert ref.n_steps == 20 * fast.n_steps
+    rec = run_scenario(fast)
+    assert rec["s"][-1] == pytest.approx(0.3, abs=1e-4)
+    assert np.abs(rec["qd1"][-50:]).max() < 0.01
+    assert rec.deviation.max() < DEV_1MS

@@ -18,6 +18,17 @@ as JointPIDs runs it, the other joints held by their loops, the outer loop close
 grid point with the coupled loop stable; the joints are searched in turn, three sweeps at most, until all pass
 together.  With a coarse ``search_points`` grid the result is verified on the full grid and a joint that fails
 there has its alpha lowered by 0.85 until all pass.
+
+Integral refinement (``maximise_integral``, the default): the heuristic ki = kp^2 / (r J_hi) is conservative
+(at 1 ms joint 1 keeps PM >= 60 deg up to ~3.7 x the heuristic's ki), and ki is what sets the position error
+after a torque change: a torque step dT costs int(e) dt = dT / ki of joint position before the slow outer loop
+corrects it, which is what takes the Lift scenario off its path.  So, with kp fixed, each ki_j in turn (joints
+1, 2, 3) is raised to the largest value, by bisection on log ki between ki / 8 and 16 ki, whose sampled loop
+still meets the targets at *every* point of the full grid (the coupled loop stable); the joints interact (a
+larger ki_1 lowers joint 3's limit), so the later joints may come out lower.  The result is verified for all
+joints on the full grid; if that fails the heuristic gains are kept.  kp is not raised: the gain margin at the
+lightest inertia (0 kg, the arm folded) caps it, and a derivative term only adds to that capped
+high-frequency gain (docs/tuning.md).
 """
 
 from __future__ import annotations
@@ -85,11 +96,42 @@ def _passes(gains: PIDGains, h: float, points: Sequence[OperatingPoint], joint: 
     return True
 
 
+def maximise_integral(gains: PIDGains, h: float, points: Sequence[OperatingPoint], pm: float = 60.0,
+                      gm_db: float = 10.0, joints: Sequence[int] = (1, 2, 3), down: float = 8.0, up: float = 16.0,
+                      iterations: int = 9, backoff: float = 0.97) -> tuple[PIDGains, bool]:
+    """Raise each ki_j (in the order ``joints``) to the largest value in [ki / down, ki up] that meets the targets at
+    every point (bisection on log ki, ``iterations`` halvings, then x ``backoff`` for a little room); returns the
+    gains and whether all three joints then pass at every point (if not, ``gains`` is returned unchanged)."""
+    g = gains
+    orders = {j: list(range(len(points))) for j in (1, 2, 3)}
+    for joint in joints:
+        j = joint - 1
+
+        def with_ki(v: float, g: PIDGains = g, j: int = j) -> PIDGains:
+            return replace(g, ki=tuple(v if i == j else g.ki[i] for i in range(3)))
+
+        lo, hi = math.log(g.ki[j] / down), math.log(g.ki[j] * up)
+        best = None
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            if _passes(with_ki(math.exp(mid)), h, points, joint, "loops", pm, gm_db, orders[joint]):
+                lo, best = mid, math.exp(mid)
+            else:
+                hi = mid
+        if best is not None:
+            g = with_ki(best * backoff)
+    ok = all(_passes(g, h, points, j, "loops", pm, gm_db, list(range(len(points)))) for j in (1, 2, 3))
+    return (g, True) if ok else (gains, False)
+
+
 def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: float = 10.0,
-         base: PIDGains | None = None, search_points: Sequence[OperatingPoint] | None = None) -> Tuning:
+         base: PIDGains | None = None, search_points: Sequence[OperatingPoint] | None = None,
+         maximise_ki: bool = True) -> Tuning:
     """PI gains for communication step h that meet phase margin >= pm deg and gain margin >= gm_db dB at every
     operating point in ``points`` (module docstring for the method).  ``search_points`` (e.g. a coarser grid)
-    speeds up the search; the result is then verified on ``points`` and alpha lowered where it fails."""
+    speeds up the search; the result is then verified on ``points`` and alpha lowered where it fails.  With
+    ``maximise_ki`` each ki is then raised to its largest value that still meets the targets on ``points``
+    (:func:`maximise_integral`; ``Tuning.ratio`` stays the heuristic's r)."""
     if not points:
         raise ValueError("no operating points to tune on")
     full = list(points)
@@ -128,6 +170,8 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
             for j in failing:
                 alpha[j] *= 0.85
     g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
+    if maximise_ki and verified:
+        g, _ = maximise_integral(g, h, full, pm, gm_db)
     return Tuning(g, h, pm, gm_db, (alpha[0], alpha[1], alpha[2]), (ratio[0], ratio[1], ratio[2]),
                   (float(j_lo[0]), float(j_lo[1]), float(j_lo[2])), (float(j_hi[0]), float(j_hi[1]), float(j_hi[2])),
                   verified)
