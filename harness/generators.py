@@ -104,8 +104,10 @@ class PathGenerator:
         # Joints that cannot parameterize this primitive (dq_i/ds = 0) never set its speed.
         self._joints = primitive.parameterizing_joints
         self._is_repaired = rule == "repaired"
-        self._bounded = math.isfinite(self.s_min) or math.isfinite(self.s_max)
         self._dv = a_rate * h
+        free = max(s_bar * s_bar / (2.0 * a_brake), s_bar * h)  # envelope(d) >= s_bar for every d >= free
+        self._max_binds = self.s_max - free if math.isfinite(self.s_max) else math.inf
+        self._min_binds = self.s_min + free if math.isfinite(self.s_min) else -math.inf
 
     def _clip(self, s: float, sd: float) -> tuple[float, float]:
         if s >= self.s_max:
@@ -132,9 +134,10 @@ class PathGenerator:
         """Step 1 of the repaired rule: alpha s_bar inside the braking envelope |sd| <= sqrt(2 a_brake d) of the
         distance d to the end of the range ahead (a path beyond an end is sent back toward it)."""
         sd = alpha * self.s_bar
-        if math.isfinite(self.s_max):
+        # Farther than _free from an end the envelope is above s_bar >= |sd|, so it cannot bind.
+        if s > self._max_binds:
             sd = min(sd, math.copysign(self._envelope(abs(self.s_max - s)), self.s_max - s))
-        if math.isfinite(self.s_min):
+        if s < self._min_binds:
             sd = max(sd, -math.copysign(self._envelope(abs(s - self.s_min)), s - self.s_min))
         return sd
 
@@ -208,7 +211,7 @@ class PathGenerator:
             else:
                 # The common step, no joint saturated: _repaired's arithmetic without its candidate search.
                 sd_last = st.sd
-                sd_req = self.requested_speed(alpha, st.s) if self._bounded else alpha * self.s_bar
+                sd_req = self.requested_speed(alpha, st.s)
                 dv = self._dv
                 st.sd = min(max(sd_req, sd_last - dv), sd_last + dv)
                 st.i_star = 0
