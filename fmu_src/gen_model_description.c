@@ -283,6 +283,7 @@ static int write_fmi3(const char *md_path, const char *build_path) {
           "  <BuildConfiguration modelIdentifier=\"WallMo3\">\n"
           "    <SourceFileSet language=\"C99\">\n"
           "      <SourceFile name=\"model.c\"/>\n      <SourceFile name=\"variables.c\"/>\n"
+          "      <SourceFile name=\"instance.c\"/>\n"
           "      <SourceFile name=\"variables3.c\"/>\n      <SourceFile name=\"fmi3.c\"/>\n"
           "    </SourceFileSet>\n    <Library name=\"m\"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n",
           b);
@@ -346,7 +347,9 @@ int main(int argc, char **argv) {
     }
     char guid[WM_GUID_SIZE];
     wm_guid(guid);
+    /* Every source the FMU ships (CMakeLists.txt FMU_SOURCES), so that importers can rebuild it. */
     static const char *sources = "      <SourceFiles>\n        <File name=\"model.c\"/>\n        <File name=\"variables.c\"/>\n"
+                                 "        <File name=\"instance.c\"/>\n"
                                  "        <File name=\"fmi2.c\"/>\n      </SourceFiles>\n";
     static const char *caps = "canGetAndSetFMUstate=\"true\" canSerializeFMUstate=\"true\" "
                               "providesDirectionalDerivative=\"true\"";

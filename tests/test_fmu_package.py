@@ -27,7 +27,7 @@ def test_archive_layout(fmu_file: Path, model_description: ModelDescription) -> 
     assert "modelDescription.xml" in names
     assert "binaries/linux64/WallMo.so" in names
     listed = {f for b in model_description.buildConfigurations for s in b.sourceFileSets for f in s.sourceFiles}
-    assert listed == {"model.c", "variables.c", "fmi2.c"}
+    assert listed == {"model.c", "variables.c", "instance.c", "fmi2.c"}
     for source in listed | {"model.h", "variables.h"}:
         assert f"sources/{source}" in names
     assert model_description.coSimulation.modelIdentifier == "WallMo"
