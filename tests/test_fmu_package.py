@@ -16,6 +16,7 @@ from fmpy.validation import validate_fmu
 
 from harness import bench
 from harness.cli import main as wallmo
+from harness.plant import fmu_path
 
 
 def test_validate_fmu_reports_no_problem(fmu_file: Path) -> None:
@@ -54,10 +55,15 @@ def test_cs_and_me_agree_through_fmpy(fmu_file: Path) -> None:
 
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy compile needs cmake")
-def test_fmpy_compile_rebuilds_from_shipped_sources(fmu_file: Path, tmp_path: Path) -> None:
-    """The sources inside the FMU build a working binary with fmpy's own build (all warnings as errors)."""
+@pytest.mark.parametrize(
+    ("fmi_version", "binary", "output"), [(2, "linux64/WallMo.so", "q[2]"), (3, "x86_64-linux/WallMo3.so", "q")]
+)
+def test_fmpy_compile_rebuilds_from_shipped_sources(fmi_version: int, binary: str, output: str, tmp_path: Path) -> None:
+    """The sources inside each FMU build a working binary with fmpy's own build (all warnings as errors), which
+    simulates exactly as the shipped one."""
+    original = fmu_path(fmi_version)
     copy = tmp_path / "rebuilt.fmu"
-    with zipfile.ZipFile(fmu_file) as src, zipfile.ZipFile(copy, "w") as dst:
+    with zipfile.ZipFile(original) as src, zipfile.ZipFile(copy, "w") as dst:
         for item in src.infolist():
             if not item.filename.startswith("binaries/"):
                 dst.writestr(item, src.read(item))
@@ -66,10 +72,10 @@ def test_fmpy_compile_rebuilds_from_shipped_sources(fmu_file: Path, tmp_path: Pa
         check=True,
         capture_output=True,
     )
-    assert "binaries/linux64/WallMo.so" in zipfile.ZipFile(copy).namelist()
-    original = simulate_fmu(str(fmu_file), stop_time=0.05, output=["q[2]"])
-    rebuilt = simulate_fmu(str(copy), stop_time=0.05, output=["q[2]"])
-    assert rebuilt["q[2]"][-1] == pytest.approx(original["q[2]"][-1], rel=1e-12)
+    assert f"binaries/{binary}" in zipfile.ZipFile(copy).namelist()
+    ref = simulate_fmu(str(original), stop_time=0.05, output=[output])
+    rebuilt = simulate_fmu(str(copy), stop_time=0.05, output=[output])
+    assert rebuilt[ref.dtype.names[-1]][-1] == pytest.approx(ref[ref.dtype.names[-1]][-1], rel=1e-12)
 
 
 def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path) -> None:
