@@ -1254,11 +1254,13 @@ def test_version_and_platform(lib: Library) -> None:
 
 @pytest.mark.parametrize(
     ("location", "warned"),
-    [(b"file:///tmp/wallmo/resources/", False), (b"", False), (None, False), (b"not a uri", True)],
+    [(b"file:", False), (b"", False), (None, False), (b"not a uri", True)],
 )
-def test_resource_location(lib: Library, location: bytes | None, warned: bool) -> None:
+def test_resource_location(lib: Library, location: bytes | None, warned: bool, tmp_path: Path) -> None:
     """The FMU has no resources: any resource location gives a usable instance; one that is not a file: URI
     (FMI 2.0 section 2.1.5 asks for a URI) is reported with an fmi2Warning message."""
+    if location == b"file:":
+        location = (tmp_path / "resources").as_uri().encode() + b"/"
     records: list[Message] = []
     callbacks = make_callbacks(records.append)
     component = lib.instantiate_raw(b"wallmo", CS, lib.guid.encode(), callbacks, resource_location=location)
