@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .kinematics import Geometry, joint_rates
 
@@ -66,38 +66,49 @@ DEFAULT_STEP = 5e-5
 """The communication step h (s) the default gains are shown stable at (harness/stability.py)."""
 
 
-@dataclass
 class JointPIDs:
     """The three discrete velocity PIDs at step h (forward-Euler integrator, backward-difference derivative
     through the filter), starting at rest with the integrators at the holding torque ``u0``, so the first
-    command holds the arm where it is."""
+    command holds the arm where it is.
 
-    gains: PIDGains
-    h: float
-    u0: Triple
-    tau_min: Triple
-    tau_max: Triple
-    integral: list[float] = field(init=False)
-    derivative: list[float] = field(init=False)
-    last_error: list[float] | None = field(init=False, default=None)
+    The state is nine floats in slots (``integral`` and ``derivative`` read them as tuples): :meth:`update` runs
+    once per communication step, and plain attributes cost it less than lists rebuilt every step.
+    """
 
-    def __post_init__(self) -> None:
-        if not (self.h > 0.0 and math.isfinite(self.h)):
-            raise ValueError(f"controller step h = {self.h!r} must be a positive number")
-        self.integral = list(self.u0)
-        self.derivative = [0.0, 0.0, 0.0]
-        g = self.gains
-        n = g.derivative_filter
+    __slots__ = (
+        "_D1", "_D2", "_D3", "_I1", "_I2", "_I3", "_a", "_b", "_consts", "_l1", "_l2", "_l3", "_started",
+        "gains", "h", "tau_max", "tau_min", "u0",
+    )  # fmt: skip
+
+    def __init__(self, gains: PIDGains, h: float, u0: Triple, tau_min: Triple, tau_max: Triple) -> None:
+        if not (h > 0.0 and math.isfinite(h)):
+            raise ValueError(f"controller step h = {h!r} must be a positive number")
+        self.gains, self.h, self.u0, self.tau_min, self.tau_max = gains, h, u0, tau_min, tau_max
+        self._I1, self._I2, self._I3 = u0
+        self._D1 = self._D2 = self._D3 = 0.0
+        self._l1 = self._l2 = self._l3 = 0.0
+        self._started = False  # no last differentiated signal yet
+        n = gains.derivative_filter
         # Discrete filter d_k = a d_{k-1} + b (e_k - e_{k-1}): backward Euler of kd N s / (s + N).
-        self._a = 0.0 if math.isinf(n) else 1.0 / (1.0 + n * self.h)
-        self._b = [d / self.h * (1.0 - self._a) for d in g.kd]
+        self._a = 0.0 if math.isinf(n) else 1.0 / (1.0 + n * h)
+        self._b = tuple(d / h * (1.0 - self._a) for d in gains.kd)
         # Constants of update, read once (gains, h and bounds are fixed for the controller's life) and packed in
         # one tuple.  ki h is the product that update's ki * h * e starts with, so the integrator step is the same
         # number.
         self._consts = (
-            self._a, *self._b, *g.kp, *(k * self.h for k in g.ki), g.derivative_on_measurement, g.anti_windup,
-            *self.tau_max, *self.tau_min,
+            self._a, *self._b, *gains.kp, *(k * h for k in gains.ki), gains.derivative_on_measurement,
+            gains.anti_windup, *tau_max, *tau_min,
         )  # fmt: skip
+
+    @property
+    def integral(self) -> Triple:
+        """The integrator states I_i (the holding torque at the start)."""
+        return (self._I1, self._I2, self._I3)
+
+    @property
+    def derivative(self) -> Triple:
+        """The filtered derivative terms D_i."""
+        return (self._D1, self._D2, self._D3)
 
     def update(self, e1: float, e2: float, e3: float, m1: float = 0.0, m2: float = 0.0, m3: float = 0.0) -> Triple:
         """Commanded efforts for the velocity errors e_i = qd_ref_i - qd_i of this step (m_i = -qd_i when the
@@ -114,16 +125,21 @@ class JointPIDs:
             d1, d2, d3 = m1, m2, m3
         else:
             d1, d2, d3 = e1, e2, e3
-        last = self.last_error
-        if last is None:
-            l1, l2, l3 = d1, d2, d3
-        else:
-            l1, l2, l3 = last
-        i1, i2, i3 = self.integral
-        D1, D2, D3 = self.derivative
-        D1 = a * D1 + b1 * (d1 - l1)
-        D2 = a * D2 + b2 * (d2 - l2)
-        D3 = a * D3 + b3 * (d3 - l3)
+        if not self._started:  # the first step's difference is zero
+            self._started = True
+            self._l1, self._l2, self._l3 = d1, d2, d3
+        D1 = a * self._D1 + b1 * (d1 - self._l1)
+        D2 = a * self._D2 + b2 * (d2 - self._l2)
+        D3 = a * self._D3 + b3 * (d3 - self._l3)
+        self._D1 = D1
+        self._D2 = D2
+        self._D3 = D3
+        self._l1 = d1
+        self._l2 = d2
+        self._l3 = d3
+        i1 = self._I1
+        i2 = self._I2
+        i3 = self._I3
         u1 = kp1 * e1 + i1 + D1
         u2 = kp2 * e2 + i2 + D2
         u3 = kp3 * e3 + i3 + D3
@@ -137,7 +153,7 @@ class JointPIDs:
                 s2 = 0.0
             if (u3 >= hi3 and s3 > 0.0) or (u3 <= lo3 and s3 < 0.0):
                 s3 = 0.0
-        self.integral = [i1 + s1, i2 + s2, i3 + s3]
-        self.derivative = [D1, D2, D3]
-        self.last_error = [d1, d2, d3]
+        self._I1 = i1 + s1
+        self._I2 = i2 + s2
+        self._I3 = i3 + s3
         return u1, u2, u3

@@ -105,6 +105,7 @@ class PathGenerator:
         self._joints = primitive.parameterizing_joints
         self._is_repaired = rule == "repaired"
         self._dv = a_rate * h
+        self._two_a_brake = 2.0 * a_brake
         free = max(s_bar * s_bar / (2.0 * a_brake), s_bar * h)  # envelope(d) >= s_bar for every d >= free
         self._max_binds = self.s_max - free if math.isfinite(self.s_max) else math.inf
         self._min_binds = self.s_min + free if math.isfinite(self.s_min) else -math.inf
@@ -117,13 +118,15 @@ class PathGenerator:
         return s, sd
 
     def _joint_speeds(self, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]) -> list:
-        """(sd_i, i, q_i) for every saturated joint that parameterizes the path (eq. 7)."""
+        """(sd_i, i, s_i) for every saturated joint that parameterizes the path: its path speed (eq. 7) and
+        where on the path it is, s_i = gamma_i(q_i) (what eq. 8 sets s to if the joint wins)."""
         out = []
         prim = self.primitive
         for i in self._joints:
             if saturated[i - 1]:
                 try:
-                    out.append((prim.dgamma_dq(i, q[i - 1]) * qd[i - 1], i, q[i - 1]))
+                    s_i, slope = prim.gamma_slope(i, q[i - 1])
+                    out.append((slope * qd[i - 1], i, s_i))
                 except (NotParameterizableError, OffPathError):
                     # Joint i has left the branch of gamma_i through the start (or stands at its turning
                     # point): it cannot tell where on the path the tool is, so it cannot set the speed.
@@ -136,20 +139,36 @@ class PathGenerator:
         sd = alpha * self.s_bar
         # Farther than _free from an end the envelope is above s_bar >= |sd|, so it cannot bind.
         if s > self._max_binds:
-            sd = min(sd, math.copysign(self._envelope(abs(self.s_max - s)), self.s_max - s))
+            d = self.s_max - s
+            e = math.copysign(self._envelope(abs(d)), d)
+            if e < sd:
+                sd = e
         if s < self._min_binds:
-            sd = max(sd, -math.copysign(self._envelope(abs(s - self.s_min)), s - self.s_min))
+            d = s - self.s_min
+            e = -math.copysign(self._envelope(abs(d)), d)
+            if e > sd:
+                sd = e
         return sd
 
     def _envelope(self, d: float) -> float:
         """sqrt(2 a_brake d), and at most d / h so the last step lands on the end instead of chattering over it."""
-        return min(math.sqrt(2.0 * self.a_brake * d), d / self.h)
+        e = math.sqrt(self._two_a_brake * d)
+        last = d / self.h
+        return last if last < e else e
+
+    def _rate_limited(self, sd_req: float, sd_last: float) -> float:
+        """Step 2 of the repaired rule: sd_req, moved at most a_rate h from sd_last (min(max(...)) written out)."""
+        lo = sd_last - self._dv
+        if sd_req < lo:
+            return lo
+        hi = sd_last + self._dv
+        return hi if hi < sd_req else sd_req
 
     @staticmethod
     def select(
         candidates: Sequence[tuple[float, float, int, float]], sd_cmd: float, sd_last: float
     ) -> tuple[float, float, int, float] | None:
-        """Steps 3-4 of the repaired rule on the candidates (sd_i, sdd_i, i, q_i) of eq. (7) (sdd_i: the joint's
+        """Steps 3-4 of the repaired rule on the candidates (sd_i, sdd_i, i, s_i) of eq. (7) (sdd_i: the joint's
         acceleration in path units): the saturated joint that sets the path, or None for the joystick.
 
         With d the direction of motion, a joint *lags* if d sd_i < d sd_cmd (eq. 6 in the direction of motion:
@@ -159,16 +178,25 @@ class PathGenerator:
         of motion; it gets the joystick's speed, which tells it to slow down (as eq. 6 does).
         """
         lead = sd_cmd if sd_cmd != 0.0 else sd_last
-        d = 1.0 if lead > 0.0 else (-1.0 if lead < 0.0 else 0.0)
-        if d == 0.0 or not candidates:
+        if lead > 0.0:
+            d = 1.0
+        elif lead < 0.0:
+            d = -1.0
+        else:
             return None
-        lagging = [c for c in candidates if d * c[0] < d * sd_cmd]
-        if lagging:
-            return min(lagging, key=lambda c: d * c[0])
-        overrunning = [c for c in candidates if d * c[0] > d * sd_cmd and d * c[1] < 0.0]
-        if overrunning:
-            return max(overrunning, key=lambda c: d * c[0])
-        return None
+        # One pass (a step has one or two candidates): the first of the slowest lagging joints, else the first of
+        # the fastest overrunning ones, as min and max with key d sd_i would pick them.
+        lag = over = None
+        lag_v = over_v = 0.0
+        v_cmd = d * sd_cmd
+        for c in candidates:
+            v = d * c[0]
+            if v < v_cmd:
+                if lag is None or v < lag_v:
+                    lag, lag_v = c, v
+            elif lag is None and v > v_cmd and d * c[1] < 0.0 and (over is None or v > over_v):
+                over, over_v = c, v
+        return lag if lag is not None else over
 
     def _repaired(
         self, st: PathState, alpha: float, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]
@@ -177,17 +205,15 @@ class PathGenerator:
         direction-aware choice of eq. (6) in :meth:`select`, and eqs. (8), (10) for the joint that wins."""
         sd_last = st.sd
         sd_req = self.requested_speed(alpha, st.s)
-        dv = self.a_rate * self.h
         # Bumpless: the joystick's speed starts from the path's last speed (a joint's, after a joint set the
         # path) and reaches the request at a_rate at most.
-        sd_cmd = min(max(sd_req, sd_last - dv), sd_last + dv)
+        sd_cmd = self._rate_limited(sd_req, sd_last)
         last_qd = self._last_qd
         self._last_qd = (qd[0], qd[1], qd[2])
         candidates = []
-        if any(saturated):
-            for v, i, qi in self._joint_speeds(q, qd, saturated):
-                g = v / qd[i - 1] if qd[i - 1] != 0.0 else 0.0
-                candidates.append((v, g * (qd[i - 1] - last_qd[i - 1]) / self.h, i, qi))
+        for v, i, s_i in self._joint_speeds(q, qd, saturated):
+            g = v / qd[i - 1] if qd[i - 1] != 0.0 else 0.0
+            candidates.append((v, g * (qd[i - 1] - last_qd[i - 1]) / self.h, i, s_i))
         # Lagging and overrunning are judged against the operator's request, not against the ramp: the ramp
         # starts from the followed joint's own speed and would make every joint look on time.
         pick = self.select(candidates, sd_req, sd_last)
@@ -195,8 +221,7 @@ class PathGenerator:
             st.i_star = 0
             st.sd = sd_cmd
         else:
-            st.sd, _, st.i_star, q_star = pick
-            st.s = self.primitive.gamma(st.i_star, q_star)  # eq. (8) at t*
+            st.sd, _, st.i_star, st.s = pick  # eq. (8) at t*: s = gamma_i*(q_i*)
         # No clip to [s_min, s_max] (step 6): the envelope lands the joystick's path on the end (d / h cap) and
         # sends a path that a joint carried past it back; clipping would stop the reference under a moving joint.
 
@@ -208,27 +233,31 @@ class PathGenerator:
         if self._is_repaired:
             if saturated[0] or saturated[1] or saturated[2]:
                 self._repaired(st, alpha, q, qd, saturated)
-            else:
-                # The common step, no joint saturated: _repaired's arithmetic without its candidate search.
-                sd_last = st.sd
-                sd_req = self.requested_speed(alpha, st.s)
-                dv = self._dv
-                st.sd = min(max(sd_req, sd_last - dv), sd_last + dv)
-                st.i_star = 0
-                self._last_qd = (qd[0], qd[1], qd[2])
-            out = (st.s, st.sd, st.i_star)
-            st.s += self.h * st.sd
-            return out
+                out = (st.s, st.sd, st.i_star)
+                st.s += self.h * st.sd
+                return out
+            # The common step, no joint saturated: _repaired's arithmetic without its candidate search (inlined:
+            # this runs every communication step).
+            s = st.s
+            sd = alpha * self.s_bar
+            if s > self._max_binds or s < self._min_binds:
+                sd = self.requested_speed(alpha, s)
+            sd = self._rate_limited(sd, st.sd)
+            st.sd = sd
+            st.i_star = 0
+            self._last_qd = (qd[0], qd[1], qd[2])
+            st.s = s + self.h * sd
+            return (s, sd, 0)
         sd0 = alpha * self.s_bar
         candidates = self._joint_speeds(q, qd, saturated) if self.rule == "paper" and any(saturated) else ()
         if not candidates:
             st.i_star = 0
             st.sd = sd0
         elif self.rule == "paper":
-            sd_star, i_star, q_star = min(candidates)  # eq. (7)
+            sd_star, i_star, s_star = min(candidates)  # eq. (7)
             if sd_star < sd0:  # eq. (6): the argmin over I_sat, the joystick being i = 0
                 st.i_star = i_star
-                st.s = self.primitive.gamma(i_star, q_star)  # eq. (8) at t*
+                st.s = s_star  # eq. (8) at t*: s = gamma_i*(q_i*)
                 st.sd = sd_star  # eq. (10)
             else:
                 st.i_star = 0

@@ -136,6 +136,10 @@ class MotionPrimitive(Protocol):
         """d gamma_i / d q_i at q_i (eq. 7)."""
         ...
 
+    def gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        """(gamma_i(q_i), d gamma_i / d q_i) together (what the path generators use)."""
+        ...
+
 
 def _wrap(a: float) -> float:
     """a wrapped to [-pi, pi)."""
@@ -245,13 +249,19 @@ class Primitive(ABC):
         Raises NotParameterizableError where dq_i/ds = 0 (an end of the branch), OffPathError as :meth:`gamma`.
         """
         self._require(i)
-        return self._dgamma(i, float(q_i))
+        return self._gamma_slope(i, float(q_i))[1]
+
+    def gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        """(gamma_i(q_i), d gamma_i / d q_i) in one evaluation: what eqs. (7) and (8) need of a saturated joint
+        (the closed forms share their work, the numerical one its root solve).  Raises as :meth:`dgamma_dq`."""
+        self._require(i)
+        return self._gamma_slope(i, float(q_i))
 
     def _gamma(self, i: int, q_i: float) -> float:
         return self._gamma_numeric(i, q_i)
 
-    def _dgamma(self, i: int, q_i: float) -> float:
-        return self._dgamma_numeric(i, q_i)
+    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        return self._gamma_slope_numeric(i, q_i)
 
     def gamma_numeric(self, i: int, q_i: float) -> float:
         """gamma_i by a root solve (scipy.optimize.brentq) of q_i(s) = q_i on the branch ``domain(i)``."""
@@ -261,7 +271,7 @@ class Primitive(ABC):
     def dgamma_dq_numeric(self, i: int, q_i: float) -> float:
         """d gamma_i/dq_i from the implicit function theorem, 1 / (J^-1 dbeta/ds)_i at s = gamma_numeric(i, q_i)."""
         self._require(i)
-        return self._dgamma_numeric(i, float(q_i))
+        return self._gamma_slope_numeric(i, float(q_i))[1]
 
     def _gamma_numeric(self, i: int, q_i: float) -> float:
         s_lo, s_hi, q_lo, q_hi = self._domain(i)
@@ -278,12 +288,12 @@ class Primitive(ABC):
 
         return float(brentq(f, s_lo, s_hi, xtol=1e-15, rtol=4.0 * 2.220446049250313e-16, maxiter=200))
 
-    def _dgamma_numeric(self, i: int, q_i: float) -> float:
+    def _gamma_slope_numeric(self, i: int, q_i: float) -> tuple[float, float]:
         s = self._gamma_numeric(i, q_i)
         d = self.dq_ds(s)[i - 1]
         if d == 0.0:
             raise NotParameterizableError(f"dq{i}/ds = 0 at s = {s!r} along {self.name}: joint {i} turns there")
-        return 1.0 / d
+        return s, 1.0 / d
 
     def domain(self, i: int) -> tuple[float, float]:
         """The branch of joint i: the largest interval [s_lo, s_hi] around 0 on which the pose is reachable and
@@ -394,29 +404,29 @@ class Move(Primitive):
             )
         return ((a2 + self.yt0 * c1) / s1 - self.xt0, q2)
 
-    def _gamma(self, i: int, q_i: float) -> float:
-        if i == 1:
-            return self._joint1(q_i)[0]
-        if i == 3:
-            return self._joint1(HALF_PI + self.xe0[2] - q_i)[0]
-        d = q_i * q_i + self.geom.a2**2 - self.yt0 * self.yt0
+    def _radicand2(self, q2: float) -> float:
+        """x~^2 = q2^2 + a2^2 - y~0^2 on the path with joint 2 at q2."""
+        d = q2 * q2 + self.geom.a2**2 - self.yt0 * self.yt0
         if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q_i!r} along Move from x_e0 = {self.xe0!r}")
-        return self._sigma2 * math.sqrt(d) - self.xt0
+            raise OffPathError(f"joint 2 does not reach q2 = {q2!r} along Move from x_e0 = {self.xe0!r}")
+        return d
 
-    def _dgamma(self, i: int, q_i: float) -> float:
-        if i == 1:
-            q1 = q_i
-            return -self._joint1(q1)[1] / math.sin(q1)
-        if i == 3:
-            q1 = HALF_PI + self.xe0[2] - q_i
-            return self._joint1(q1)[1] / math.sin(q1)
-        d = q_i * q_i + self.geom.a2**2 - self.yt0 * self.yt0
-        if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q_i!r} along Move from x_e0 = {self.xe0!r}")
-        if d == 0.0:
-            raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Move (x~ = 0): joint 2 turns there")
-        return self._sigma2 * q_i / math.sqrt(d)
+    def _gamma(self, i: int, q_i: float) -> float:
+        if i == 2:
+            return self._sigma2 * math.sqrt(self._radicand2(q_i)) - self.xt0
+        return self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)[0]
+
+    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        if i == 2:
+            d = self._radicand2(q_i)
+            if d == 0.0:
+                raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Move (x~ = 0): joint 2 turns there")
+            r = math.sqrt(d)
+            return self._sigma2 * r - self.xt0, self._sigma2 * q_i / r
+        q1 = q_i if i == 1 else HALF_PI + self.xe0[2] - q_i
+        s, q2 = self._joint1(q1)
+        slope = -q2 / math.sin(q1)  # dq3 = -dq1 along the path (eq. 4c)
+        return s, slope if i == 1 else -slope
 
 
 class Lift(Primitive):
@@ -473,29 +483,29 @@ class Lift(Primitive):
             )
         return ((s1 * self.xt0 - a2) / c1 - self.yt0, q2)
 
-    def _gamma(self, i: int, q_i: float) -> float:
-        if i == 1:
-            return self._joint1(q_i)[0]
-        if i == 3:
-            return self._joint1(HALF_PI + self.xe0[2] - q_i)[0]
-        d = q_i * q_i + self.geom.a2**2 - self.xt0 * self.xt0
+    def _radicand2(self, q2: float) -> float:
+        """y~^2 = q2^2 + a2^2 - x~0^2 on the path with joint 2 at q2."""
+        d = q2 * q2 + self.geom.a2**2 - self.xt0 * self.xt0
         if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q_i!r} along Lift from x_e0 = {self.xe0!r}")
-        return self._sigma2 * math.sqrt(d) - self.yt0
+            raise OffPathError(f"joint 2 does not reach q2 = {q2!r} along Lift from x_e0 = {self.xe0!r}")
+        return d
 
-    def _dgamma(self, i: int, q_i: float) -> float:
-        if i == 1:
-            q1 = q_i
-            return self._joint1(q1)[1] / math.cos(q1)
-        if i == 3:
-            q1 = HALF_PI + self.xe0[2] - q_i
-            return -self._joint1(q1)[1] / math.cos(q1)
-        d = q_i * q_i + self.geom.a2**2 - self.xt0 * self.xt0
-        if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q_i!r} along Lift from x_e0 = {self.xe0!r}")
-        if d == 0.0:
-            raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Lift (y~ = 0): joint 2 turns there")
-        return self._sigma2 * q_i / math.sqrt(d)
+    def _gamma(self, i: int, q_i: float) -> float:
+        if i == 2:
+            return self._sigma2 * math.sqrt(self._radicand2(q_i)) - self.yt0
+        return self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)[0]
+
+    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        if i == 2:
+            d = self._radicand2(q_i)
+            if d == 0.0:
+                raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Lift (y~ = 0): joint 2 turns there")
+            r = math.sqrt(d)
+            return self._sigma2 * r - self.yt0, self._sigma2 * q_i / r
+        q1 = q_i if i == 1 else HALF_PI + self.xe0[2] - q_i
+        s, q2 = self._joint1(q1)
+        slope = q2 / math.cos(q1)  # dq3 = -dq1 along the path (eq. 4c)
+        return s, slope if i == 1 else -slope
 
 
 class Slide(Primitive):
@@ -607,13 +617,13 @@ class Slide(Primitive):
             return self._joint1(q_i)[0]
         return self._gamma_numeric(i, q_i)
 
-    def _dgamma(self, i: int, q_i: float) -> float:
+    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
         if i == 1:
-            _, q2, dF = self._joint1(q_i)
+            s, q2, dF = self._joint1(q_i)
             if dF == 0.0:
                 raise NotParameterizableError(f"dq1/ds = 0 at q1 = {q_i!r} along Slide: joint 1 turns there")
-            return -q2 / dF
-        return self._dgamma_numeric(i, q_i)
+            return s, -q2 / dF
+        return self._gamma_slope_numeric(i, q_i)
 
 
 PRIMITIVES: dict[str, type[Primitive]] = {"move": Move, "slide": Slide, "lift": Lift}

@@ -22,6 +22,9 @@ class Identity:
     def dgamma_dq(self, i: int, q: float) -> float:
         return 1.0
 
+    def gamma_slope(self, i: int, q: float) -> tuple[float, float]:
+        return q, 1.0
+
 
 H = 1e-3
 FREE = (False, False, False)

@@ -147,6 +147,8 @@ def test_dgamma_dq_matches_finite_differences_and_the_numerical_solution(geom, q
                 # the closed forms agree with the root solve + implicit function theorem
                 assert p.gamma_numeric(i, qi) == pytest.approx(s, abs=1e-11)
                 assert p.dgamma_dq_numeric(i, qi) == pytest.approx(d, rel=1e-9)
+                # the generators' one-call form gives the same two numbers bit for bit
+                assert p.gamma_slope(i, qi) == (p.gamma(i, qi), d)
 
 
 @pytest.mark.parametrize("name", FACTORIES)
@@ -175,6 +177,8 @@ def test_branch_ends_where_the_joint_turns(geom, q_start):
     with pytest.raises(OffPathError):
         p.gamma(2, q2_min - 1e-3)
     assert p.dgamma_dq(2, q2_min + 1e-9) > 1e3  # dq2/ds -> 0 at the end of the branch
+    with pytest.raises(OffPathError):
+        p.gamma_slope(2, q2_min - 1e-3)
 
 
 def test_joints_that_do_not_move_cannot_parameterize(geom):
@@ -197,6 +201,8 @@ def test_joints_that_do_not_move_cannot_parameterize(geom):
     assert lift.parameterizing_joints == (1, 3)
     with pytest.raises(NotParameterizableError, match="joint 2"):
         lift.dgamma_dq(2, 0.95)
+    with pytest.raises(NotParameterizableError, match="joint 2"):
+        lift.gamma_slope(2, 0.95)
 
 
 def test_slide_gamma_1_closed_form_picks_the_start_branch(geom):
