@@ -14,6 +14,12 @@ share; the loop's time less the replay's, taken per repeat and then the median, 
 generator, primitive, operational-space control, PIDs, recording and loop overhead).  The replay drives the FMU
 along the very same trajectory (the report says whether its outputs equal the run's bit for bit), so the C model
 does the same work in both.
+
+The Python share is split further (:func:`python_split`): each stage of the chain (path generator, primitive,
+operational-space control, PIDs) is replayed alone in a tight loop on the run's recorded inputs; the generator's
+replay must give the run's s, sd and i* bit for bit.  What the stages cost alone is a lower bound of what they cost
+in the loop: the rest of the Python share is the loop body's own work (reading the outputs, recording) and the
+stages running slower between the FMU calls than alone (caches).
 """
 
 from __future__ import annotations
@@ -26,7 +32,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .master import COLUMNS, scenario_inputs, simulate
+from .controllers import JointPIDs, operational_space
+from .generators import PathGenerator
+from .kinematics import Geometry
+from .master import COLUMNS, Control, Recording, scenario_inputs, simulate, tau_bounds
 from .plant import INPUTS, REAL_OUTPUTS, TAU_HOLD, Plant, fmi2Boolean, fmi2Real
 from .scenario import Scenario, shipped
 
@@ -106,12 +115,14 @@ class ClosedLoop:
 
     scenario: str
     rule: str
+    fmi_version: int
     h: float
     steps: int
     total_us: float
     fmu_us: float
     python_us: float
     replay_identical: bool
+    split: PythonSplit
 
     @property
     def realtime_factor(self) -> float:
@@ -159,10 +170,15 @@ def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], 
 
 
 def closed_loop(
-    scenario: str | Scenario = "lift", rule: str | None = None, steps: int | None = None, repeats: int = 7
+    scenario: str | Scenario = "lift",
+    rule: str | None = None,
+    steps: int | None = None,
+    repeats: int = 7,
+    fmi_version: int = 2,
 ) -> ClosedLoop:
     """Time :func:`harness.master.simulate` on a scenario (a shipped one by name) from rest, its first ``steps``
-    steps (default all), against an FMU-only replay of the same run (module docstring); one warm-up pair first."""
+    steps (default all), against an FMU-only replay of the same run (module docstring); one warm-up pair first.
+    ``fmi_version`` picks the FMU (:func:`harness.plant.fmu_path`)."""
     sc = scenario if isinstance(scenario, Scenario) else Scenario.load(shipped(scenario))
     parameters, control, modes, alpha = scenario_inputs(sc, rule)
     n = len(alpha) if steps is None else min(steps, len(alpha))
@@ -172,12 +188,12 @@ def closed_loop(
     fmu_s: list[float] = []
     identical = True
     for rep in range(repeats + 1):
-        with Plant(parameters=parameters) as plant:
+        with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
             t0 = time.perf_counter()
             rec = simulate(plant, control, modes, alpha, h)
             loop = time.perf_counter() - t0
         commands = list(zip(rec["tau_cmd1"].tolist(), rec["tau_cmd2"].tolist(), rec["tau_cmd3"].tolist(), strict=True))
-        with Plant(parameters=parameters) as plant:
+        with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
             t0 = time.perf_counter()
             outs = _replay_fmu_calls(plant, commands, h)
             fmu = time.perf_counter() - t0
@@ -187,17 +203,104 @@ def closed_loop(
         if rep > 0:  # the first pair warms up caches and allocators
             loop_s.append(loop)
             fmu_s.append(fmu)
+    with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
+        at_rest = (bool(plant.flags[0]), bool(plant.flags[1]), bool(plant.flags[2]))
+        split = python_split(plant, control, rec, h, at_rest, repeats)
     per_step = 1e6 / n
     return ClosedLoop(
         scenario=sc.name,
         rule=control.rule,
+        fmi_version=fmi_version,
         h=h,
         steps=n,
         total_us=statistics.median(loop_s) * per_step,
         fmu_us=statistics.median(fmu_s) * per_step,
         python_us=statistics.median(a - b for a, b in zip(loop_s, fmu_s, strict=True)) * per_step,
         replay_identical=identical,
+        split=split,
     )
+
+
+@dataclass(frozen=True)
+class PythonSplit:
+    """Where the Python share of a closed-loop step goes: medians per step (us) of each stage of the control
+    chain replayed alone on the run's recorded inputs, in the loop's order, and whether the replayed generator
+    gave the run's s, sd and i* bit for bit (so it took the same branches)."""
+
+    generator_us: float
+    primitive_us: float
+    operational_space_us: float
+    pids_us: float
+    generator_identical: bool
+
+    @property
+    def total_us(self) -> float:
+        """The four stages together: what the chain costs with no loop around it."""
+        return self.generator_us + self.primitive_us + self.operational_space_us + self.pids_us
+
+
+def _columns(rec: Recording, *names: str) -> list[tuple[float, ...]]:
+    return list(zip(*(rec[name].tolist() for name in names), strict=True))
+
+
+def python_split(
+    plant: Plant, control: Control, rec: Recording, h: float, initial_flags: tuple[bool, bool, bool], repeats: int
+) -> PythonSplit:
+    """Time each stage of :func:`harness.master.simulate`'s chain alone, fed what it was fed in ``rec`` (a run
+    from rest on ``plant``'s parameters): the generators of each segment (alpha, q, qd and the flags the FMU
+    reported after the step before, ``initial_flags`` at the start), beta and dbeta/ds at the run's s, the
+    operational-space law and the PIDs on the run's signals."""
+    q = _columns(rec, "q1", "q2", "q3")
+    qd = _columns(rec, "qd1", "qd2", "qd3")
+    pose = _columns(rec, "x", "y", "theta")
+    x_ref = _columns(rec, "x_ref", "y_ref", "theta_ref")
+    qd_ref = _columns(rec, "qd_ref1", "qd_ref2", "qd_ref3")
+    alpha, s, sd = rec["alpha"].tolist(), rec["s"].tolist(), rec["sd"].tolist()
+    flags = [initial_flags, *(tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")[:-1])]
+    paths: list[tuple[float, float, int]] = []
+    xd_ref: list[tuple[float, float, float]] = []
+    for seg in rec.segments:
+        dbeta_ds = seg.primitive.dbeta_ds
+        for k in range(seg.start, seg.stop):
+            b1, b2, b3 = dbeta_ds(s[k])
+            xd_ref.append((b1 * sd[k], b2 * sd[k], b3 * sd[k]))
+
+    def generators() -> None:
+        paths.clear()
+        for j, seg in enumerate(rec.segments):
+            step = PathGenerator(control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j)).step
+            paths.extend(step(alpha[k], q[k], qd[k], flags[k]) for k in range(seg.start, seg.stop))
+
+    def primitives() -> None:
+        for seg in rec.segments:
+            beta, dbeta_ds = seg.primitive.beta, seg.primitive.dbeta_ds
+            for k in range(seg.start, seg.stop):
+                beta(s[k])
+                dbeta_ds(s[k])
+
+    geom = Geometry.from_model_description(plant.model_description)
+    P = tuple(control.P)
+
+    def osc() -> None:
+        for k in range(len(rec)):
+            operational_space(geom, q[k], pose[k], x_ref[k], xd_ref[k], P)
+
+    r0 = plant.real
+    lo, hi = tau_bounds(plant)
+
+    def pids() -> None:
+        update = JointPIDs(control.gains, h, (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2]), lo, hi).update
+        for (w1, w2, w3), (v1, v2, v3) in zip(qd_ref, qd, strict=True):
+            update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+
+    stages = (generators, primitives, osc, pids)
+    samples: list[list[float]] = [[] for _ in stages]
+    for _ in range(repeats):  # interleaved, as everywhere here
+        for run, out in zip(stages, samples, strict=True):
+            out.append(_median_seconds(run, 1))
+    recorded = list(zip(s, sd, rec["i_star"].astype(int).tolist(), strict=True))
+    g, p, o, c = (statistics.median(x) / len(rec) * 1e6 for x in samples)
+    return PythonSplit(g, p, o, c, generator_identical=paths == recorded)
 
 
 def step_speedup(repeats: int = 5, fast: str = "lift_1ms", reference: str = "lift") -> tuple[float, float]:
@@ -219,6 +322,7 @@ def report(quick: bool = False) -> str:
     ns = internal_step_ns(span=0.01 if quick else 0.2, repeats=3 if quick else 7)
     lists, wrapped, raw = do_step_us(steps=200 if quick else 20000, repeats=2 if quick else 5)
     cl = closed_loop(steps=500 if quick else None, repeats=1 if quick else 7)
+    cl3 = closed_loop(steps=500 if quick else None, repeats=1 if quick else 7, fmi_version=3)
     fast, ref = step_speedup(repeats=1 if quick else 5)
     return "\n".join(
         [
@@ -231,7 +335,16 @@ def report(quick: bool = False) -> str:
             f"  FMU calls (set inputs, doStep, get outputs; replayed):    {cl.fmu_us:8.2f} us"
             f"  (replay identical: {'yes' if cl.replay_identical else 'NO'})",
             f"  Python (loop less replay):                                {cl.python_us:8.2f} us",
+            f"{'    of which, each stage alone on the run inputs:':<60}{cl.split.total_us:8.2f} us"
+            f"  (generator replay identical: {'yes' if cl.split.generator_identical else 'NO'})",
+            f"{f'      path generator ({cl.rule}):':<60}{cl.split.generator_us:8.2f} us",
+            f"{'      primitive (beta, dbeta/ds):':<60}{cl.split.primitive_us:8.2f} us",
+            f"{'      operational-space control:':<60}{cl.split.operational_space_us:8.2f} us",
+            f"{'      joint PIDs:':<60}{cl.split.pids_us:8.2f} us",
+            f"{'    the rest (loop body; stages slower in the loop):':<60}{cl.python_us - cl.split.total_us:8.2f} us",
             f"  real-time factor (simulated s per wall s):                {cl.realtime_factor:8.1f} x",
+            f"{'the same on the FMI 3.0 FMU, per step:':<60}{cl3.total_us:8.2f} us"
+            f"  (FMU calls {cl3.fmu_us:.2f} us, Python {cl3.python_us:.2f} us)",
             f"lift_1ms (tuned gains, h = 1 ms) against lift (h = 5e-5 s): {ref / fast:8.1f} x faster"
             f" ({1e3 * fast:.1f} ms against {1e3 * ref:.1f} ms)",
         ]
