@@ -36,7 +36,7 @@ from .controllers import JointPIDs, operational_space
 from .generators import PathGenerator
 from .kinematics import Geometry
 from .master import COLUMNS, Control, Recording, scenario_inputs, simulate, tau_bounds
-from .plant import INPUTS, REAL_OUTPUTS, TAU_HOLD, Plant, fmi2Boolean, fmi2Real
+from .plant import INPUTS, REAL_OUTPUTS, TAU_HOLD, Plant, fmi2Real
 from .scenario import Scenario, shipped
 
 
@@ -135,7 +135,7 @@ def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], 
     buffer (row k: the real outputs after k steps)."""
     n = len(commands)
     outs = (fmi2Real * len(plant.real) * (n + 1))()
-    flg = (fmi2Boolean * len(plant.flags) * (n + 1))()
+    flg = (plant.flags._type_ * len(plant.flags) * (n + 1))()
     ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
     ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
     calls = plant.calls

@@ -32,7 +32,7 @@ from .deviation import path_deviation
 from .generators import PathGenerator
 from .joystick import MODES
 from .kinematics import Geometry
-from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Boolean, fmi2Real
+from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Real
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
 
@@ -191,7 +191,7 @@ def simulate(
     # Row j of outs / flg: the FMU's outputs after j steps (row 0: now).
     n_real, n_flags = len(plant.real), len(plant.flags)
     outs = (fmi2Real * n_real * (n + 1))()
-    flg = (fmi2Boolean * n_flags * (n + 1))()
+    flg = (plant.flags._type_ * n_flags * (n + 1))()
     ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
     ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
     trace: list[float] = []  # per step: s, sd, i*, x_ref (3), qd_ref (3), tau_cmd (3)
@@ -305,7 +305,7 @@ def _assemble(
 ) -> np.ndarray:
     """The Recording's data: one row of COLUMNS per step from what the loop left in its buffers."""
     out = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
-    flags = np.frombuffer(flg, dtype=np.dtype(f"i{ctypes.sizeof(fmi2Boolean)}")).reshape(n + 1, -1)
+    flags = np.frombuffer(flg, dtype=np.dtype(f"i{ctypes.sizeof(flg._type_._type_)}")).reshape(n + 1, -1)
     tr = np.array(trace, dtype=np.float64).reshape(n, _N_TRACE)
     data = np.empty((n, len(COLUMNS)))
     c = _COL

@@ -15,8 +15,9 @@ fmpy's ``fmi2*``/``fmi3*`` methods are Python wrappers that look the function up
 instead (:meth:`Plant.check`).  For FMI 2.0 the StepCalls functions are the library's fmi2SetReal, fmi2DoStep,
 fmi2GetReal and fmi2GetBoolean themselves.  For FMI 3.0 they are small closures with the same signatures that call
 the library's fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with prepared ctypes arguments (the
-value counts, doStep's output flags, a C bool buffer copied into the FMI 2.0 flags layout) and check the status
-under the FMI 3.0 name; a loop written for FMI 2.0 (harness.master.simulate) runs unchanged on either.
+value counts, doStep's output flags) and check the status under the FMI 3.0 name; a loop written for FMI 2.0
+(harness.master.simulate) runs unchanged on either, its flag buffers of the version's Boolean type
+(Plant.flags' element type: fmi2Boolean, a C int, or fmi3Boolean, a C bool).
 """
 
 from __future__ import annotations
@@ -171,8 +172,8 @@ class StepCalls(NamedTuple):
     """The raw C functions of one FMU instance and their prepared arguments, for a step loop that calls them
     itself: ``set_real(component, input_vr, n_inputs, values)``, ``do_step(component, time, h, 1)`` (time and h
     as :data:`fmi2Real` objects), ``get_real(component, real_vr, n_real, values)`` and ``get_boolean(component,
-    flag_vr, n_flags, values)``, ``values`` laid out as Plant.tau_cmd, Plant.real and Plant.flags.  Each returns
-    the status as an int; pass a nonzero one to ``check``.
+    flag_vr, n_flags, values)``, ``values`` laid out (and typed) as Plant.tau_cmd, Plant.real and Plant.flags.
+    Each returns the status as an int; pass a nonzero one to ``check``.
 
     ``n_inputs``, ``n_real`` and ``n_flags`` count value references: for FMI 2.0 one per value (3, 15, 6), for
     FMI 3.0 one per variable, an array being one (tau_cmd; q, qd, tau, tau_hold, x, y, theta; saturated,
@@ -239,6 +240,8 @@ class _Interface:
     version: ClassVar[int]
     functions: ClassVar[tuple[str, str, str, str]]
     """The C names of set_real, do_step, get_real and get_boolean, for error messages."""
+    boolean: ClassVar[type]
+    """The version's C Boolean type (of Plant.flags)."""
 
     def instantiate(self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]) -> Any:
         """A new instance of the FMU unpacked in ``unzipdir`` whose log messages go to ``sink``."""
@@ -273,6 +276,7 @@ class _FMI2(_Interface):
 
     version = 2
     functions = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2GetBoolean")
+    boolean = fmi2Boolean
 
     def instantiate(
         self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]
@@ -314,6 +318,7 @@ class _FMI3(_Interface):
 
     version = 3
     functions = ("fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3GetBoolean")
+    boolean = fmi3Boolean
 
     def instantiate(
         self, md: ModelDescription, unzipdir: str, instance_name: str, sink: Callable[[str], None]
@@ -350,8 +355,6 @@ class _FMI3(_Interface):
             ctypes.pointer(event_handling), ctypes.pointer(terminate), ctypes.pointer(early_return),
             ctypes.pointer(last_time),
         )  # fmt: skip
-        bools = (fmi3Boolean * n_values[2])()
-
         def set_real(
             component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
         ) -> int:
@@ -379,10 +382,9 @@ class _FMI3(_Interface):
         def get_boolean(
             component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
         ) -> int:
-            status = get_boolean3(component, refs, n_refs, bools, n_flags)
+            status = get_boolean3(component, refs, n_refs, values, n_flags)
             if status:
                 check(status, boolean_name)
-            values[:] = bools  # C bools into the caller's fmi2Boolean layout
             return status
 
         return set_real, do_step, get_real, get_boolean
@@ -395,8 +397,8 @@ class Plant:
     """One Co-Simulation instance of the arm, initialised and ready to step, on an FMI 2.0 or FMI 3.0 FMU.
 
     ``real`` and ``flags`` are ctypes arrays refreshed by :meth:`step` and :meth:`read`, laid out as REAL_OUTPUTS
-    and BOOLEAN_OUTPUTS (``flags`` as :data:`fmi2Boolean` for either version); the step loop indexes them with
-    the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds the raw FMI functions for a loop that calls them
+    and BOOLEAN_OUTPUTS (``flags`` of the version's C Boolean, fmi2Boolean or fmi3Boolean); the step loop indexes
+    them with the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds the raw FMI functions for a loop that calls them
     itself (master.simulate); such a loop keeps ``time``, ``real`` and ``flags`` up to date when it is done.
 
     ``model_description`` and ``variables`` are the element view (FMI 2.0 names for either version; for FMI 2.0
@@ -452,7 +454,7 @@ class Plant:
         self._flag_vr = self._vr_array(BOOLEAN_OUTPUTS, "output")
         self.tau_cmd = (fmi2Real * len(INPUTS))()
         self.real = (fmi2Real * len(REAL_OUTPUTS))()
-        self.flags = (fmi2Boolean * len(BOOLEAN_OUTPUTS))()
+        self.flags = (self._fmi.boolean * len(BOOLEAN_OUTPUTS))()
         set_real, do_step, get_real, get_boolean = self._fmi.step_functions(
             self._fmu.dll, (len(INPUTS), len(REAL_OUTPUTS), len(BOOLEAN_OUTPUTS)), self.check, self._fail
         )
