@@ -358,7 +358,63 @@ def _lift_like_window(geom: Geometry, c0: float) -> tuple[float, float]:
     return (-reach, reach)
 
 
-class Move(Primitive):
+class _Line(Primitive):
+    """What Move and Lift share: theta stays, so one wrist coordinate (x~ for Move, y~ for Lift) is its start
+    value plus s and the other is constant.  Their closed forms (the subclasses' docstrings) differ in joint 1
+    only:
+
+    * joint 2: along^2 + across^2 = q2^2 + a2^2 (``_along0``: the moving coordinate at the start, ``_across``: the
+      constant one), so gamma_2(q2) = sigma sqrt(q2^2 + a2^2 - across^2) - along0 with sigma = sign(along0) (the
+      start's branch) and d gamma_2 / dq2 = sigma q2 / sqrt(q2^2 + a2^2 - across^2); q2 turns where along = 0.
+    * joint 3: q1 = pi/2 + theta0 - q3 (eq. 4c), so gamma_3(q3) = gamma_1(pi/2 + theta0 - q3) and
+      d gamma_3 / dq3 = -d gamma_1 / dq1 there.
+    """
+
+    _along_name: ClassVar[str]
+    """The moving wrist coordinate's name, for messages."""
+
+    def _setup(self) -> None:
+        self._along0, self._across = self._coordinates()
+        self._sigma2 = 1.0 if self._along0 >= 0.0 else -1.0
+        self._window = _lift_like_window(self.geom, self._along0)
+
+    @abstractmethod
+    def _coordinates(self) -> tuple[float, float]:
+        """(along0, across) of the start's wrist point."""
+
+    @abstractmethod
+    def _joint1(self, q1: float) -> tuple[float, float, float]:
+        """(s, q2, d gamma_1 / dq1) on the path with joint 1 at q1."""
+
+    def _s_window(self) -> tuple[float, float]:
+        return self._window
+
+    def _radicand2(self, q2: float) -> float:
+        """along^2 = q2^2 + a2^2 - across^2 on the path with joint 2 at q2."""
+        d = q2 * q2 + self.geom.a2**2 - self._across * self._across
+        if d < 0.0:
+            raise OffPathError(f"joint 2 does not reach q2 = {q2!r} along {self.name} from x_e0 = {self.xe0!r}")
+        return d
+
+    def _gamma(self, i: int, q_i: float) -> float:
+        if i == 2:
+            return self._sigma2 * math.sqrt(self._radicand2(q_i)) - self._along0
+        return self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)[0]
+
+    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
+        if i == 2:
+            d = self._radicand2(q_i)
+            if d == 0.0:
+                raise NotParameterizableError(
+                    f"dq2/ds = 0 at q2 = {q_i!r} along {self.name} ({self._along_name} = 0): joint 2 turns there"
+                )
+            r = math.sqrt(d)
+            return self._sigma2 * r - self._along0, self._sigma2 * q_i / r
+        s, _, slope = self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)
+        return s, slope if i == 1 else -slope  # dq3 = -dq1 along the path (eq. 4c)
+
+
+class Move(_Line):
     """Move: beta_Move(s, x_e0) = (x0 + s, y0, theta0), the tool moves along x (Section 4); s in m.
 
     theta is constant, so y~ = y~0 and x~ = x~0 + s.  Closed forms, derived here (the paper prints Lift's only):
@@ -375,10 +431,10 @@ class Move(Primitive):
     """
 
     name: ClassVar[str] = "Move"
+    _along_name: ClassVar[str] = "x~"
 
-    def _setup(self) -> None:
-        self._sigma2 = 1.0 if self.xt0 >= 0.0 else -1.0
-        self._window = _lift_like_window(self.geom, self.xt0)
+    def _coordinates(self) -> tuple[float, float]:
+        return self.xt0, self.yt0
 
     def beta(self, s: float) -> Pose:
         """beta_Move(s, x_e0) = (x0 + s, y0, theta0) (Section 4)."""
@@ -389,11 +445,7 @@ class Move(Primitive):
         """d beta_Move / ds = (1, 0, 0)."""
         return (1.0, 0.0, 0.0)
 
-    def _s_window(self) -> tuple[float, float]:
-        return self._window
-
-    def _joint1(self, q1: float) -> tuple[float, float]:
-        """(s, q2) on the path with joint 1 at q1."""
+    def _joint1(self, q1: float) -> tuple[float, float, float]:
         s1 = math.sin(q1)
         c1 = math.cos(q1)
         a2 = self.geom.a2
@@ -402,34 +454,10 @@ class Move(Primitive):
             raise OffPathError(
                 f"joint 1 does not reach q1 = {q1!r} along Move from x_e0 = {self.xe0!r} (q2 = {q2:.6g})"
             )
-        return ((a2 + self.yt0 * c1) / s1 - self.xt0, q2)
-
-    def _radicand2(self, q2: float) -> float:
-        """x~^2 = q2^2 + a2^2 - y~0^2 on the path with joint 2 at q2."""
-        d = q2 * q2 + self.geom.a2**2 - self.yt0 * self.yt0
-        if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q2!r} along Move from x_e0 = {self.xe0!r}")
-        return d
-
-    def _gamma(self, i: int, q_i: float) -> float:
-        if i == 2:
-            return self._sigma2 * math.sqrt(self._radicand2(q_i)) - self.xt0
-        return self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)[0]
-
-    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
-        if i == 2:
-            d = self._radicand2(q_i)
-            if d == 0.0:
-                raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Move (x~ = 0): joint 2 turns there")
-            r = math.sqrt(d)
-            return self._sigma2 * r - self.xt0, self._sigma2 * q_i / r
-        q1 = q_i if i == 1 else HALF_PI + self.xe0[2] - q_i
-        s, q2 = self._joint1(q1)
-        slope = -q2 / math.sin(q1)  # dq3 = -dq1 along the path (eq. 4c)
-        return s, slope if i == 1 else -slope
+        return ((a2 + self.yt0 * c1) / s1 - self.xt0, q2, -q2 / s1)
 
 
-class Lift(Primitive):
+class Lift(_Line):
     """Lift: beta_Lift(s, x_e0) = (x0, y0 + s, theta0), the tool moves along y (Sections 4 and 6); s in m.
 
     theta is constant, so x~ = x~0 and y~ = y~0 + s.  Section 6's formulas, checked:
@@ -454,10 +482,10 @@ class Lift(Primitive):
     """
 
     name: ClassVar[str] = "Lift"
+    _along_name: ClassVar[str] = "y~"
 
-    def _setup(self) -> None:
-        self._sigma2 = 1.0 if self.yt0 >= 0.0 else -1.0
-        self._window = _lift_like_window(self.geom, self.yt0)
+    def _coordinates(self) -> tuple[float, float]:
+        return self.yt0, self.xt0
 
     def beta(self, s: float) -> Pose:
         """beta_Lift(s, x_e0) = (x0, y0 + s, theta0) (Section 4)."""
@@ -468,11 +496,7 @@ class Lift(Primitive):
         """d beta_Lift / ds = (0, 1, 0) (Section 6)."""
         return (0.0, 1.0, 0.0)
 
-    def _s_window(self) -> tuple[float, float]:
-        return self._window
-
-    def _joint1(self, q1: float) -> tuple[float, float]:
-        """(s, q2) on the path with joint 1 at q1."""
+    def _joint1(self, q1: float) -> tuple[float, float, float]:
         s1 = math.sin(q1)
         c1 = math.cos(q1)
         a2 = self.geom.a2
@@ -481,31 +505,7 @@ class Lift(Primitive):
             raise OffPathError(
                 f"joint 1 does not reach q1 = {q1!r} along Lift from x_e0 = {self.xe0!r} (q2 = {q2:.6g})"
             )
-        return ((s1 * self.xt0 - a2) / c1 - self.yt0, q2)
-
-    def _radicand2(self, q2: float) -> float:
-        """y~^2 = q2^2 + a2^2 - x~0^2 on the path with joint 2 at q2."""
-        d = q2 * q2 + self.geom.a2**2 - self.xt0 * self.xt0
-        if d < 0.0:
-            raise OffPathError(f"joint 2 does not reach q2 = {q2!r} along Lift from x_e0 = {self.xe0!r}")
-        return d
-
-    def _gamma(self, i: int, q_i: float) -> float:
-        if i == 2:
-            return self._sigma2 * math.sqrt(self._radicand2(q_i)) - self.yt0
-        return self._joint1(q_i if i == 1 else HALF_PI + self.xe0[2] - q_i)[0]
-
-    def _gamma_slope(self, i: int, q_i: float) -> tuple[float, float]:
-        if i == 2:
-            d = self._radicand2(q_i)
-            if d == 0.0:
-                raise NotParameterizableError(f"dq2/ds = 0 at q2 = {q_i!r} along Lift (y~ = 0): joint 2 turns there")
-            r = math.sqrt(d)
-            return self._sigma2 * r - self.yt0, self._sigma2 * q_i / r
-        q1 = q_i if i == 1 else HALF_PI + self.xe0[2] - q_i
-        s, q2 = self._joint1(q1)
-        slope = q2 / math.cos(q1)  # dq3 = -dq1 along the path (eq. 4c)
-        return s, slope if i == 1 else -slope
+        return ((s1 * self.xt0 - a2) / c1 - self.yt0, q2, q2 / c1)
 
 
 class Slide(Primitive):
