@@ -35,7 +35,7 @@ import numpy as np
 from .controllers import JointPIDs, operational_space
 from .generators import PathGenerator
 from .kinematics import Geometry
-from .master import COLUMNS, Control, Recording, scenario_inputs, simulate, tau_bounds
+from .master import COLUMNS, Control, Recording, output_buffers, scenario_inputs, simulate, tau_bounds
 from .plant import INPUTS, REAL_OUTPUTS, TAU_HOLD, Plant, fmi2Real
 from .scenario import Scenario, shipped
 
@@ -134,18 +134,8 @@ def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], 
     """The loop's FMU calls alone (as master.simulate makes them), with recorded commands; returns the outputs
     buffer (row k: the real outputs after k steps)."""
     n = len(commands)
-    outs = (fmi2Real * len(plant.real) * (n + 1))()
-    flg = (plant.flags._type_ * len(plant.flags) * (n + 1))()
-    ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
-    ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
-    calls = plant.calls
-    comp, set_real, do_step, get_real, get_boolean = (
-        calls.component, calls.set_real, calls.do_step, calls.get_real, calls.get_boolean,
-    )  # fmt: skip
-    input_vr, n_in, real_vr, n_r, flag_vr, n_f = (
-        calls.input_vr, calls.n_inputs, calls.real_vr, calls.n_real, calls.flag_vr, calls.n_flags,
-    )  # fmt: skip
-    check = calls.check
+    outs, flg = output_buffers(plant, n)
+    comp, set_real, do_step, get_real, get_boolean, input_vr, n_in, real_vr, n_r, flag_vr, n_f, check = plant.calls
     tau_cmd = plant.tau_cmd
     c_time, c_h = fmi2Real(), fmi2Real(h)
     t = plant.time

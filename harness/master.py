@@ -144,6 +144,16 @@ def tau_bounds(plant: Plant) -> tuple[tuple[float, float, float], tuple[float, f
     return (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
 
 
+def output_buffers(plant: Plant, n: int) -> tuple[ctypes.Array, ctypes.Array]:
+    """Buffers for n steps' outputs, laid out as ``plant.real`` and ``plant.flags``: row j holds those after j steps,
+    row 0 the plant's current ones."""
+    outs = (fmi2Real * len(plant.real) * (n + 1))()
+    flg = (plant.flags._type_ * len(plant.flags) * (n + 1))()
+    ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
+    ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
+    return outs, flg
+
+
 def simulate(
     plant: Plant,
     control: Control,
@@ -188,23 +198,11 @@ def simulate(
     starts = [0, *(np.flatnonzero(mode_arr[1:] != mode_arr[:-1]) + 1).tolist()] if n else []
     runs = [(a, b, int(mode_arr[a])) for a, b in zip(starts, [*starts[1:], n][: len(starts)], strict=True)]
 
-    # Row j of outs / flg: the FMU's outputs after j steps (row 0: now).
-    n_real, n_flags = len(plant.real), len(plant.flags)
-    outs = (fmi2Real * n_real * (n + 1))()
-    flg = (plant.flags._type_ * n_flags * (n + 1))()
-    ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
-    ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
+    outs, flg = output_buffers(plant, n)
     trace: list[float] = []  # per step: s, sd, i*, x_ref (3), qd_ref (3), tau_cmd (3)
     record = trace.extend
 
-    calls = plant.calls
-    comp, set_real, do_step, get_real, get_boolean = (
-        calls.component, calls.set_real, calls.do_step, calls.get_real, calls.get_boolean,
-    )  # fmt: skip
-    input_vr, n_in, real_vr, n_r, flag_vr, n_f = (
-        calls.input_vr, calls.n_inputs, calls.real_vr, calls.n_real, calls.flag_vr, calls.n_flags,
-    )  # fmt: skip
-    check = calls.check
+    comp, set_real, do_step, get_real, get_boolean, input_vr, n_in, real_vr, n_r, flag_vr, n_f, check = plant.calls
     tau_cmd = plant.tau_cmd
     c_time, c_h = fmi2Real(), fmi2Real(h)
     pid_update = pid.update

@@ -173,7 +173,8 @@ class StepCalls(NamedTuple):
     itself: ``set_real(component, input_vr, n_inputs, values)``, ``do_step(component, time, h, 1)`` (time and h
     as :data:`fmi2Real` objects), ``get_real(component, real_vr, n_real, values)`` and ``get_boolean(component,
     flag_vr, n_flags, values)``, ``values`` laid out (and typed) as Plant.tau_cmd, Plant.real and Plant.flags.
-    Each returns the status as an int; pass a nonzero one to ``check``.
+    Each returns the status as an int; pass a nonzero one to ``check``.  Step loops unpack the fields in their
+    order (master.simulate, bench), so keep it.
 
     ``n_inputs``, ``n_real`` and ``n_flags`` count value references: for FMI 2.0 one per value (3, 15, 6), for
     FMI 3.0 one per variable, an array being one (tau_cmd; q, qd, tau, tau_hold, x, y, theta; saturated,
