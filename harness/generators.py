@@ -118,15 +118,16 @@ class PathGenerator:
         return s, sd
 
     def _joint_speeds(self, q: Sequence[float], qd: Sequence[float], saturated: Sequence[bool]) -> list:
-        """(sd_i, i, s_i) for every saturated joint that parameterizes the path: its path speed (eq. 7) and
-        where on the path it is, s_i = gamma_i(q_i) (what eq. 8 sets s to if the joint wins)."""
+        """(sd_i, i, s_i, dgamma_i/dq_i) for every saturated joint that parameterizes the path: its path speed
+        (eq. 7), where on the path it is, s_i = gamma_i(q_i) (what eq. 8 sets s to if the joint wins), and the
+        slope that turns its rates into path units."""
         out = []
         prim = self.primitive
         for i in self._joints:
             if saturated[i - 1]:
                 try:
                     s_i, slope = prim.gamma_slope(i, q[i - 1])
-                    out.append((slope * qd[i - 1], i, s_i))
+                    out.append((slope * qd[i - 1], i, s_i, slope))
                 except (NotParameterizableError, OffPathError):
                     # Joint i has left the branch of gamma_i through the start (or stands at its turning
                     # point): it cannot tell where on the path the tool is, so it cannot set the speed.
@@ -211,8 +212,9 @@ class PathGenerator:
         last_qd = self._last_qd
         self._last_qd = (qd[0], qd[1], qd[2])
         candidates = []
-        for v, i, s_i in self._joint_speeds(q, qd, saturated):
-            g = v / qd[i - 1] if qd[i - 1] != 0.0 else 0.0
+        for v, i, s_i, slope in self._joint_speeds(q, qd, saturated):
+            # The joint's acceleration in path units (only its sign is used); a joint at rest has none.
+            g = slope if qd[i - 1] != 0.0 else 0.0
             candidates.append((v, g * (qd[i - 1] - last_qd[i - 1]) / self.h, i, s_i))
         # Lagging and overrunning are judged against the operator's request, not against the ramp: the ramp
         # starts from the followed joint's own speed and would make every joint look on time.
@@ -254,7 +256,7 @@ class PathGenerator:
             st.i_star = 0
             st.sd = sd0
         elif self.rule == "paper":
-            sd_star, i_star, s_star = min(candidates)  # eq. (7)
+            sd_star, i_star, s_star, _ = min(candidates)  # eq. (7)
             if sd_star < sd0:  # eq. (6): the argmin over I_sat, the joystick being i = 0
                 st.i_star = i_star
                 st.s = s_star  # eq. (8) at t*: s = gamma_i*(q_i*)

@@ -356,6 +356,7 @@ class _FMI3(_Interface):
             ctypes.pointer(event_handling), ctypes.pointer(terminate), ctypes.pointer(early_return),
             ctypes.pointer(last_time),
         )  # fmt: skip
+
         def set_real(
             component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
         ) -> int:
