@@ -7,8 +7,6 @@ import shutil
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from .generators import GENERATORS
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path
 from .scenario import Scenario, ScenarioError, list_shipped, shipped
@@ -55,20 +53,6 @@ def _scenario(name_or_path: str, sets: list[str] | None = None) -> Scenario:
     return scenario
 
 
-def _summary(rec, scenario: Scenario) -> str:
-    sat = rec.data[:, -3:].any(axis=1)
-    s_end = rec["s"][-1]
-    target = scenario.target(len(rec.segments) - 1)
-    reached = ""
-    if target is not None:
-        reached = f", target {target:g} {'reached' if abs(s_end - target) < 5e-4 else 'not reached'}"
-    return (
-        f"max path deviation {1e3 * rec.deviation.max():.3f} mm, max orientation error "
-        f"{1e3 * np.abs(rec.orientation_error).max():.3f} mrad, saturated {100 * sat.mean():.0f} % of steps, "
-        f"s at the end {s_end:.4f}{reached}"
-    )
-
-
 def _run(args: argparse.Namespace) -> int:
     from .master import run_scenario
     from .plots import plot_run
@@ -80,28 +64,80 @@ def _run(args: argparse.Namespace) -> int:
     rec = run_scenario(
         scenario, rule=rule, progress=not args.quiet, realtime=args.realtime, fmi_version=args.fmi_version
     )
+    from .verdict import judge
+
     stem = f"{scenario.name}_{rule}"
     rec.write_csv(out / f"{stem}.csv")
     plot_run(rec, scenario.resolved_model_description(), out / f"{stem}.png", title=f"{scenario.name}: {rule}")
-    print(f"{scenario.name} ({rule}): {_summary(rec, scenario)}")
+    verdict = judge(rec, scenario)
+    print(f"{scenario.name} ({rule}): {verdict.summary()}")
     print(f"wrote {out / (stem + '.csv')} and {out / (stem + '.png')}")
-    return 0
+    return 0 if verdict.passed else 3
 
 
 def _compare(args: argparse.Namespace) -> int:
     from .master import run_scenario
+    from .verdict import judge
 
     scenario = _scenario(args.scenario, args.set)
-    print("| generator | max deviation [mm] | max orientation error [mrad] | saturated steps | s at the end |")
-    print("|---|---|---|---|---|")
+    rows = []
     for rule in GENERATORS:
         rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
+        v = judge(rec, scenario)
         sat = rec.data[:, -3:].any(axis=1)
-        print(
-            f"| {rule} | {1e3 * rec.deviation.max():.3f} | {1e3 * np.abs(rec.orientation_error).max():.3f} | "
-            f"{100 * sat.mean():.0f} % | {rec['s'][-1]:.4f} |"
+        verdict = "pass" if v.passed else "fail: " + ", ".join(f.split(":", 1)[0] for f in v.failures)
+        rows.append(
+            f"| {rule} | {v.max_deviation_mm:.3f} | {v.max_orientation_error_mrad:.3f} | "
+            f"{100 * sat.mean():.0f} % | {rec['s'][-1]:.4f} | {verdict} |"
         )
+    print("| generator | max deviation [mm] | max orientation error [mrad] | saturated steps | s at the end | "
+          "verdict |")
+    print("|---|---|---|---|---|---|")
+    print("\n".join(rows))
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep
+    from .sweep.engines import DaskMissingError
+
+    if args.workers is not None and (args.scheduler or args.dask_local):
+        print("wallmo sweep: --workers is for the local engine; give it or --scheduler / --dask-local",
+              file=sys.stderr)
+        return 2
+    for name in ("workers", "dask_local"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            print(f"wallmo sweep: --{name.replace('_', '-')} must be at least 1, got {v}", file=sys.stderr)
+            return 2
+    if not args.timeout > 0:
+        print(f"wallmo sweep: --timeout must be a positive number of seconds, got {args.timeout}", file=sys.stderr)
+        return 2
+    spec = load_sweep(args.spec)
+    out = Path(args.out) if args.out else Path("out") / f"sweep_{spec.name}"
+    try:
+        outcome = run_sweep(
+            spec, out, workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local,
+            timeout=args.timeout, keep_runs=args.keep_runs, progress=not args.quiet,
+            log=lambda line: print(line, file=sys.stderr),
+        )  # fmt: skip
+    except DaskMissingError as e:
+        print(f"wallmo sweep: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(
+            f"\nwallmo sweep: interrupted; the finished cases are kept in {out / 'results.csv'}, and "
+            f"`wallmo sweep {args.spec} --out {out}` runs the rest",
+            file=sys.stderr,
+        )
+        return 130
+    print(
+        f"{spec.name}: {outcome.passed} of {outcome.total} cases passed"
+        + (f" ({outcome.not_ok} did not run to the end: error or timeout)" if outcome.not_ok else "")
+        + (f"; {outcome.resumed} were already done" if outcome.resumed else "")
+    )
+    print(f"wrote {out / 'results.csv'}, {out / 'summary.md'} and plots")
+    return 0 if outcome.all_passed else 3
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -156,6 +192,17 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", default="out", help="output folder (default: out)")
     demo.add_argument("--quiet", action="store_true", help="no progress bar")
     demo.set_defaults(func=_demo)
+
+    sweep = sub.add_parser("sweep", help="run a sweep file's cases on local cores or a Dask cluster")
+    sweep.add_argument("spec", help="a sweep TOML file or a shipped one (harness/sweeps: smoke, acceptance)")
+    sweep.add_argument("--out", help="results folder (default: out/sweep_NAME); run again to resume it")
+    sweep.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
+    sweep.add_argument("--dask-local", type=int, metavar="N", help="run on a Dask LocalCluster of N workers")
+    sweep.add_argument("--timeout", type=float, default=600.0, help="time limit of one case, s (default: 600)")
+    sweep.add_argument("--keep-runs", action="store_true", help="also write each case's per-step CSV (DIR/runs)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress")
+    sweep.set_defaults(func=_sweep)
 
     add_margins_parser(sub)
     add_tune_parser(sub)

@@ -350,9 +350,14 @@ def run_scenario(
     progress: bool = False,
     realtime: bool = False,
     fmi_version: int = 2,
+    plant: Plant | None = None,
 ) -> Recording:
     """Co-simulate a scenario from rest (``rule`` overrides its generator) on the FMU of ``fmi_version``
-    (2: WallMo.fmu, 3: WallMo3.fmu; :func:`harness.plant.fmu_path`)."""
+    (2: WallMo.fmu, 3: WallMo3.fmu; :func:`harness.plant.fmu_path`), or on ``plant``, an open instance that is
+    reset for the run (:meth:`Plant.reset`) and left open."""
     parameters, control, modes, alpha = scenario_inputs(scenario, rule)
+    if plant is not None:
+        plant.reset(parameters)
+        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
         return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)

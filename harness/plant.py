@@ -479,6 +479,25 @@ class Plant:
         self._c_h = fmi2Real()
         self.read()
 
+    def reset(self, parameters: Mapping[str, float] | None = None, start_time: float = 0.0) -> None:
+        """Start a new run on the same instance: fmi2Reset / fmi3Reset (every variable back to its start value),
+        then ``parameters`` set and the instance initialised as in the constructor.  Loading an FMU costs about
+        7 ms (unpacking, the library, the model description); a sweep's worker pays it once, not once a case.
+        A reset also recovers an instance that an error left in the error state."""
+        self._require_open()
+        self._parameter_values = {}
+        self.log.clear()
+        self.time = float(start_time)
+        try:
+            self._fmu.reset()
+            self._fmi.setup(self._fmu, self.time)
+            if parameters:
+                self.set_parameters(parameters)
+            self._fmi.initialize(self._fmu, self.time)
+        except FMICallException as e:
+            raise FMUCallError(self._explain(e)) from None
+        self.read()
+
     def _record(self, message: str) -> None:
         self.log.append(message)
         if self._sink is not None:

@@ -86,8 +86,10 @@ __all__ = [
     "PAPER_P",
     "Scenario",
     "ScenarioError",
+    "TomlTable",
     "installed_model_description",
     "list_shipped",
+    "read_toml",
     "shipped",
 ]
 
@@ -169,7 +171,7 @@ def _triple(value: object) -> Triple | None:
     return (float(items[0]), float(items[1]), float(items[2]))
 
 
-class _Table:
+class TomlTable:
     """One TOML table being read: remembers which keys were asked for, so :meth:`finish` can refuse the rest."""
 
     def __init__(self, data: Mapping[str, Any], file: str, prefix: str = "") -> None:
@@ -228,13 +230,13 @@ class _Table:
             raise self.error(key, f"expected three finite numbers, got {value!r}")
         return t
 
-    def table(self, key: str) -> _Table | None:
+    def table(self, key: str) -> TomlTable | None:
         value = self.raw(key, None)
         if value is None:
             return None
         if not isinstance(value, dict):
             raise self.error(key, f"expected a table, got {value!r}")
-        return _Table(value, self.file, f"{self.key(key)}.")
+        return TomlTable(value, self.file, f"{self.key(key)}.")
 
     def finish(self) -> None:
         unknown = [k for k in self.data if k not in self.asked]
@@ -243,7 +245,7 @@ class _Table:
             raise self.error(unknown[0], f"unknown key; expected one of: {allowed}")
 
 
-def _read_toml(path: Path, label: str) -> dict[str, Any]:
+def read_toml(path: Path, label: str) -> dict[str, Any]:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -254,7 +256,7 @@ def _read_toml(path: Path, label: str) -> dict[str, Any]:
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
 
 
-def _pid_gains(tab: _Table) -> PIDGains:
+def _pid_gains(tab: TomlTable) -> PIDGains:
     """PIDGains from a table whose keys are PIDGains' fields (kp, ki, kd, derivative_filter, anti_windup, ...);
     a missing key takes PIDGains' default.  Each key is read by the type of its default: a triple, a number or
     a boolean."""
@@ -278,7 +280,7 @@ def _pid_gains(tab: _Table) -> PIDGains:
         raise tab.error(None, str(e)) from None
 
 
-def _profile(tab: _Table, base_dir: Path) -> Profile:
+def _profile(tab: TomlTable, base_dir: Path) -> Profile:
     """The joystick profile from ``joystick.profile``: a CSV path or a table with a ``kind``."""
     value = tab.raw("profile")
     if isinstance(value, str):
@@ -315,7 +317,7 @@ def _profile(tab: _Table, base_dir: Path) -> Profile:
         raise prof.error(None, f"({kind}) {e}") from None
 
 
-def _csv_profile(tab: _Table, key: str, name: str, base_dir: Path) -> Profile:
+def _csv_profile(tab: TomlTable, key: str, name: str, base_dir: Path) -> Profile:
     path = (base_dir / name).resolve()
     if not path.is_file():
         raise tab.error(key, f"no such file {path}")
@@ -325,7 +327,7 @@ def _csv_profile(tab: _Table, key: str, name: str, base_dir: Path) -> Profile:
         raise tab.error(key, str(e)) from None
 
 
-def _joystick(tab: _Table, base_dir: Path) -> Joystick:
+def _joystick(tab: TomlTable, base_dir: Path) -> Joystick:
     knob = tab.table("s_bar")
     if knob is None:
         raise tab.error("s_bar", "missing (required): the path speed at |alpha| = 1 of each mode used")
@@ -353,7 +355,7 @@ def _parse(
     source: Path | str,
     default_name: str | None,
 ) -> Scenario:
-    top = _Table(data, label)
+    top = TomlTable(data, label)
     kw: dict[str, Any] = {"source": source}
     kw["name"] = top.string("name", _MISSING if default_name is None else default_name)
     kw["description"] = top.string("description", "")
@@ -403,7 +405,7 @@ def _parse(
             kw["pid"] = _pid_gains(pid)
         elif gains is not None:
             path = (base_dir / gains).resolve()
-            kw["pid"] = _pid_gains(_Table(_read_toml(path, f"{label}: control.gains"), str(path)))
+            kw["pid"] = _pid_gains(TomlTable(read_toml(path, f"{label}: control.gains"), str(path)))
             kw["gains_file"] = path
         control.finish()
     top.finish()
@@ -451,7 +453,7 @@ class Scenario:
         path = Path(path).resolve()
         if not path.is_file():
             raise ScenarioError(f"{path}: no such scenario file")
-        data = _read_toml(path, str(path))
+        data = read_toml(path, str(path))
         scenario = _parse(data, path.parent, str(path), path, path.stem)
         scenario.check_fmu(model_description)
         return scenario
@@ -471,6 +473,21 @@ class Scenario:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+        scenario = _parse(data, Path(base_dir).resolve(), source, source, None)
+        scenario.check_fmu(model_description)
+        return scenario
+
+    @classmethod
+    def from_dict(
+        cls,
+        data: Mapping[str, Any],
+        base_dir: str | os.PathLike[str] = ".",
+        *,
+        source: str = "<scenario>",
+        model_description: ModelDescription | None = None,
+    ) -> Scenario:
+        """A scenario from its TOML tables as read (e.g. by tomllib), checked as :meth:`loads` checks text: how a
+        sweep builds its cases."""
         scenario = _parse(data, Path(base_dir).resolve(), source, source, None)
         scenario.check_fmu(model_description)
         return scenario

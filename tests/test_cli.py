@@ -13,7 +13,7 @@ from harness.cli import main as wallmo
 def test_run_writes_csv_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["run", "lift", "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "target 0.3 reached" in out
+    assert "PASS" in out and "target reached after" in out
     rows = list(csv.DictReader((tmp_path / "lift_repaired.csv").open()))
     assert len(rows) == 20000
     assert max(float(r["deviation"]) for r in rows) < 1.5e-3

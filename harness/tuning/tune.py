@@ -206,7 +206,7 @@ def write_gains(path: str | Path, gains: PIDGains, comment: str = "") -> Path:
 
 def read_gains(path: str | Path) -> PIDGains:
     """Read a gains file exactly as a scenario's ``[control] gains = "file.toml"`` is read (harness.scenario)."""
-    from ..scenario import _pid_gains, _read_toml, _Table
+    from ..scenario import TomlTable, _pid_gains, read_toml
 
     path = Path(path).resolve()
-    return _pid_gains(_Table(_read_toml(path, str(path)), str(path)))
+    return _pid_gains(TomlTable(read_toml(path, str(path)), str(path)))
