@@ -148,7 +148,12 @@ def _demo(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from . import bench
 
-    print(bench.report(quick=args.quick))
+    if args.sweep:
+        from .sweep import bench as sweep_bench
+
+        print(sweep_bench.report(quick=args.quick))
+    else:
+        print(bench.report(quick=args.quick))
     return 0
 
 
@@ -209,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks of the plant FMU (medians, printed)")
     bench.add_argument("--quick", action="store_true", help="a short smoke run")
+    bench.add_argument("--sweep", action="store_true", help="the sweep engines instead: cases per second, scaling")
     bench.set_defaults(func=_bench)
     return parser
 

@@ -302,3 +302,11 @@ def test_scheduler_without_distributed_says_what_to_install(
 def test_parse_sweep_counts_without_running() -> None:
     spec = parse_sweep({"base": "lift", "axis": [{"key": "payload", "values": [1.0, 2.0]}]}, Path("."), "t", "t")
     assert spec.count() == 2 and math.isclose(check_cases(spec)[1].data["parameters"]["m_payload"], 2.0)
+
+
+def test_sweep_benchmark_runs() -> None:
+    """The sweep benchmark is run by hand for its figures (README); this only checks that it runs and prints them."""
+    from harness.sweep import bench
+
+    text = bench.report(quick=True)
+    assert "cases per second" in text and "Dask LocalCluster" in text
