@@ -3,13 +3,15 @@
 The cases are the shipped ``lift`` scenario (1 s at 5e-5 s) with the glass mass varied slightly, so every case is
 the same work.  A sweep of n cases on one engine takes T(n) = T0 + n c: T0 the engine's start (processes spawned,
 the cluster up, the FMU loaded), c the cost of a case.  Two sweeps of n1 and n2 cases give c = (T(n2) - T(n1)) /
-(n2 - n1); the overhead per case is c minus the case's own work measured alone in this process on a reused FMU
-instance (the co-simulation, and the verdict beside it): the reset, the pipe or the scheduler, the row written.
+(n2 - n1); the overhead per case is a worker's share of it, c times the workers, minus the case's own time in that
+worker (results.csv's wall_time: parse, co-simulation on the reset instance, verdict): the pipe or the scheduler
+and the row written.  The co-simulation of one case is also timed alone in this process, for scale.
 Every figure is the median of ``repeats`` interleaved runs; the machine is shared, so read the ratios.
 """
 
 from __future__ import annotations
 
+import csv
 import statistics
 import tempfile
 import time
@@ -33,11 +35,14 @@ def _spec(n: int) -> SweepSpec:
                        Path("."), "bench", f"bench{n}")  # fmt: skip
 
 
-def _sweep_time(spec: SweepSpec, **engine: object) -> float:
+def _sweep_time(spec: SweepSpec, **engine: object) -> tuple[float, list[float]]:
+    """The sweep's wall time and each case's own time in its worker (results.csv's wall_time)."""
     with tempfile.TemporaryDirectory(prefix="wallmo-bench-") as folder:
         t0 = time.perf_counter()
         run_sweep(spec, Path(folder) / "out", progress=False, **engine)  # type: ignore[arg-type]
-        return time.perf_counter() - t0
+        total = time.perf_counter() - t0
+        with (Path(folder) / "out" / "results.csv").open(newline="") as f:
+            return total, [float(r["wall_time"]) for r in csv.DictReader(f)]
 
 
 def _case_work(repeats: int) -> tuple[float, float]:
@@ -69,18 +74,21 @@ def report(quick: bool = False) -> str:
     }
     small, big = _spec(n1), _spec(n2)
     times: dict[str, dict[int, list[float]]] = {name: {n1: [], n2: []} for name in engines}
+    in_worker: dict[str, list[float]] = {name: [] for name in engines}
     for _ in range(repeats):  # interleaved, so a busy moment hits every engine alike
         for name, engine in engines.items():
-            times[name][n1].append(_sweep_time(small, **engine))
-            times[name][n2].append(_sweep_time(big, **engine))
+            for spec in (small, big):
+                total, cases = _sweep_time(spec, **engine)
+                times[name][len(cases)].append(total)
+                in_worker[name] += cases
     sim, verdict = _case_work(max(3, repeats * 2))
     lines = [
         f"One case: the shipped `lift` (1 s at 5e-5 s): co-simulation {sim:.3f} s, its verdict {verdict:.3f} s "
         f"(medians in this process, FMU instance reused).",
         "",
-        f"| engine | {n2} cases [s] | cases per second | start-up T0 [s] | per case c [s] | overhead per case "
-        "| overhead / co-simulation | scaling efficiency |",
-        "|---|---|---|---|---|---|---|---|",
+        f"| engine | {n2} cases [s] | cases per second | start-up T0 [s] | per case c [s] | a case in its worker [s] "
+        "| overhead per case | overhead / co-simulation | scaling efficiency |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     rate1 = None
     for name in engines:
@@ -90,19 +98,22 @@ def report(quick: bool = False) -> str:
         c = (t_big - t_small) / (n2 - n1)
         t0 = t_small - n1 * c
         rate = n2 / t_big
-        # Per case of one worker: c is the time between cases of the whole engine, so a worker spends c * workers.
-        overhead = c * workers - (sim + verdict)
+        # c is the time between cases of the whole engine, so a worker spends c * workers on one; of that, the
+        # case itself (parse, co-simulation, verdict) took the wall_time its worker measured.
+        work = statistics.median(in_worker[name])
+        overhead = c * workers - work
         if rate1 is None:
             rate1 = 1.0 / c
         efficiency = (1.0 / c) / (workers * rate1)
         lines.append(
-            f"| {name} | {t_big:.2f} | {rate:.2f} | {t0:.2f} | {c:.3f} | {1e3 * overhead:.1f} ms | "
+            f"| {name} | {t_big:.2f} | {rate:.2f} | {t0:.2f} | {c:.3f} | {work:.3f} | {1e3 * overhead:.1f} ms | "
             f"{100 * overhead / sim:.1f} % | {100 * efficiency:.0f} % |"
         )
     lines += [
         "",
         "Scaling efficiency: the per-case rate 1 / c against the 1-worker engine's times the workers; overhead per "
-        "case: a worker's time per case beyond the co-simulation and its verdict (reset, transport, row written). "
+        "case: a worker's time per case, c times the workers, beyond the case's own time in the worker (parse, "
+        "co-simulation, verdict): transport, scheduling, the row written; against the co-simulation measured here. "
         f"Medians of {repeats} interleaved run(s) of {n1} and {n2} cases.",
     ]
     return "\n".join(lines)

@@ -185,7 +185,7 @@ def write_plots(folder: Path, rows: Sequence[Mapping[str, str]], axis_keys: Sequ
     written.append(path)
 
     q = np.array([[finite(r[f"q_start{i}"]) for i in (1, 2, 3)] for r in ok])
-    fig, axes2 = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes2 = plt.subplots(1, 3, figsize=(14, 4.4), layout="constrained")
     names = ("q1 [rad]", "q2 [m]", "q3 [rad]")
     order = np.argsort(dev)  # the worst drawn last, on top
     for ax, (a, b) in zip(axes2, ((0, 1), (0, 2), (1, 2)), strict=True):
