@@ -19,7 +19,7 @@ below any communication step the harness runs.
   ``sigma`` sqrt(dt), the stick kept in [-amplitude, amplitude], for ``hold`` s, then released over ``t_ramp``.
   The same ``seed`` gives the same walk (numpy's PCG64).
 
-``hold = "auto"`` (the default for a sweep) is computed by the sweep from the target distance and s_bar; here it is
+A sweep that leaves ``hold`` out computes it from the target distance and s_bar (harness.sweep.spec); here it is
 a number.
 """
 

@@ -219,8 +219,10 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path: Path, smoke_two_work
     """The sweep's whole process group killed (SIGKILL) part way, then started again with the same --out: only the
     missing cases run, none twice, none missing, and the file equals the uninterrupted run's."""
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "harness.cli", "sweep", str(SMOKE), "--out", str(out), "--workers", "2", "--quiet"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wallmo_command = Path(sys.executable).parent / "wallmo"  # the installed command, as a user runs it
+    cmd = [str(wallmo_command), "sweep", str(SMOKE), "--out", str(out), "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            cwd=tmp_path)  # fmt: skip
     results = out / "results.csv"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
@@ -310,3 +312,30 @@ def test_sweep_benchmark_runs() -> None:
 
     text = bench.report(quick=True)
     assert "cases per second" in text and "Dask LocalCluster" in text
+
+
+def test_a_killed_worker_s_case_runs_again(tmp_path: Path, smoke_two_workers: Path) -> None:
+    """A local worker process killed from outside mid-case: the case runs again on a new worker, and the results
+    equal the undisturbed run's."""
+    import threading
+
+    out = tmp_path / "out"
+    killed: list[int] = []
+
+    def kill_a_worker() -> None:
+        import multiprocessing
+
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not killed:
+            children = multiprocessing.active_children()
+            if children and (out / "results.csv").is_file() and (out / "results.csv").read_text().count("\n") > 5:
+                os.kill(children[0].pid, signal.SIGKILL)
+                killed.append(children[0].pid)
+            time.sleep(0.05)
+
+    t = threading.Thread(target=kill_a_worker)
+    t.start()
+    run_sweep(load_sweep(SMOKE), out, workers=2, progress=False)
+    t.join()
+    assert killed
+    assert _without_wall_time(_rows(out)) == _without_wall_time(_rows(smoke_two_workers))

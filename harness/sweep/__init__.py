@@ -96,8 +96,9 @@ def run_sweep(
         "name": spec.name, "description": spec.description, "source": spec.source, "digest": spec.digest,
         "seed": spec.seed, "cases": len(cases), "fmu": fmu_path().name, "guid": md.guid,
     }  # fmt: skip
-    results = ResultsFile.open(out, cols, {k: identity[k] for k in ("name", "digest", "cases", "guid")})
     identity["versions"] = versions()
+    # The same file and seed give the same cases with the same packages: a folder resumes only under those.
+    results = ResultsFile.open(out, cols, {k: identity[k] for k in ("name", "digest", "cases", "guid", "versions")})
     todo = [c for c in cases if c.index not in results.done]
     resumed = len(cases) - len(todo)
     keep_dir = None
@@ -106,6 +107,7 @@ def run_sweep(
         os.makedirs(keep_dir, exist_ok=True)
     cases_dir = out / "cases"
     cases_dir.mkdir(exist_ok=True)
+    _write_cases(cases_dir, cases)  # before the run, so an interrupted sweep's worst cases can be reproduced
     failed_before = sum(r["passed"] != "true" for r in results.done.values())
     bar = _Progress(len(cases), resumed, failed_before, progress)
     if resumed:
@@ -132,7 +134,6 @@ def run_sweep(
         results.close()
         raise
     results.finish()
-    _write_cases(cases_dir, cases)
     rows = [results.done[k] for k in sorted(results.done)]
     text = write_summary(out, rows, spec.axis_keys, identity, len(cases))
     write_plots(out, rows, spec.axis_keys)

@@ -8,7 +8,8 @@ differs), so a sweep's results do not depend on where it ran.
   the cases it is sent on one :class:`~harness.sweep.worker.CaseRunner`.  Each worker has a pipe of its own, so
   the parent knows which case each one runs: a worker still busy :data:`KILL_GRACE` s after its case's time limit
   (stuck inside one FMU call) is killed and replaced and the case recorded as a timeout; a worker that dies (killed
-  from outside) records its case as an error and is replaced.
+  from outside) is replaced and its case run again, once (as Dask reschedules a lost worker's tasks); a case whose
+  worker dies twice is an error.
 * :func:`run_dask`: every case submitted to a ``distributed.Client`` (an existing scheduler, or a LocalCluster);
   Dask reschedules the tasks of a lost worker on the others, and a case it gives up on becomes an error row.
 """
@@ -86,6 +87,7 @@ def run_local(
     """Run ``cases`` on ``workers`` local processes (module docstring)."""
     ctx = mp.get_context("spawn")
     todo = deque(cases)
+    retried: set[int] = set()
     pool = [_Worker(ctx, timeout, keep_dir) for _ in range(max(1, min(workers, len(todo))))] if todo else []
     try:
         while todo or any(w.case is not None for w in pool):
@@ -104,8 +106,12 @@ def run_local(
                         row = w.conn.recv()
                     except (EOFError, OSError):
                         code = w.process.exitcode
-                        row = error_row(case, "error", f"the worker process died (exit code {code}) running it")
                         pool[pool.index(w)] = _replace(w, ctx, timeout, keep_dir, kill=True)
+                        if case.index not in retried:  # a worker killed from outside: the case runs again once
+                            retried.add(case.index)
+                            todo.appendleft(case)
+                            continue
+                        row = error_row(case, "error", f"the worker process died twice (exit code {code}) running it")
                     else:
                         w.case = None
                     on_row(row)

@@ -10,7 +10,8 @@ key).  Its cases are the base scenario with some fields changed:
   crossed with the grid.  Draw j of every random axis comes from numpy's PCG64 seeded with (``seed``, j), so the
   same file and seed give the same cases with the same package versions (recorded with the results);
   ``joint_box`` draws a start pose uniformly in the joint box shrunk by ``margin`` (a fraction of each range)
-  and, with ``holdable = true``, only poses the arm can hold at rest at the case's parameters (payload included).
+  and, with ``holdable = true``, only poses the arm can hold at rest at the case's parameters (payload included);
+  since that depends on the case, every case draws its own pose (PCG64 seeded with (``seed``, j, 1, grid index)).
 
 An axis ``key`` is either a dotted scenario key (``step``, ``generator``, ``parameters.kf[1]``, ``start.q``,
 ``control.P``, ``control.pid.kp``, ...) or a *case key* (:data:`CASE_KEYS`), a knob that sets several scenario
@@ -386,8 +387,8 @@ def _base(top: TomlTable, folder: Path) -> tuple[dict[str, Any], Path]:
 
 
 def parse_sweep(data: Mapping[str, Any], folder: Path, source: str, default_name: str) -> SweepSpec:
-    """A SweepSpec from a sweep file's tables; every case is built and parsed as a scenario here, so a bad file
-    fails before any case runs."""
+    """A SweepSpec from a sweep file's tables, its keys and values checked; :func:`check_cases` then builds and
+    parses every case as a scenario (run_sweep does, before any case runs)."""
     top = TomlTable(data, source)
     name = top.string("name", default_name)
     description = top.string("description", "")
@@ -417,6 +418,8 @@ def parse_sweep(data: Mapping[str, Any], folder: Path, source: str, default_name
     for a in axes:
         if a.zip is not None and zips.setdefault(a.zip, len(a.values)) != len(a.values):
             raise ScenarioError(f"{source}: axis {a.key}: zip {a.zip!r} joins axes of different lengths")
+    if "duration" in keys and any(k in _TEMPLATE_KEYS for k in (*keys, *case)):
+        raise ScenarioError(f"{source}: axis duration: the operator sets a case's duration (its release + rest)")
     has_random = any(a.random for a in axes)
     if has_random:
         if seed is None:

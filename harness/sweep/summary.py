@@ -115,7 +115,8 @@ def write_summary(
     lines += [f"- sweep file: `{identity['source']}` (digest {identity['digest']}), seed {identity['seed']}"]
     lines += [f"- FMU: {identity['fmu']} (GUID {identity['guid']})"]
     lines += [f"- {k} {v}" for k, v in identity["versions"].items()]
-    lines += ["", "Plots: `deviation_by_axis.png`, `joint_box.png`.", ""]
+    if ok:
+        lines += ["", "Plots: `deviation_by_axis.png`, `joint_box.png`.", ""]
     text = "\n".join(lines)
     (folder / "summary.md").write_text(text, encoding="utf-8")
     return text
