@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .controllers import JointPIDs, operational_space
-from .generators import PathGenerator
+from .generators import make_generator
 from .kinematics import Geometry
 from .master import COLUMNS, Control, Recording, output_buffers, scenario_inputs, simulate, tau_bounds
-from .plant import INPUTS, REAL_OUTPUTS, TAU_HOLD, Plant, fmi2Real
+from .plant import INPUTS, REAL_OUTPUTS, TAU, TAU_HOLD, Plant, fmi2Real
 from .scenario import Scenario, shipped
 
 
@@ -195,7 +195,8 @@ def closed_loop(
             fmu_s.append(fmu)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
         at_rest = (bool(plant.flags[0]), bool(plant.flags[1]), bool(plant.flags[2]))
-        split = python_split(plant, control, rec, h, at_rest, repeats)
+        tau0 = (plant.real[TAU], plant.real[TAU + 1], plant.real[TAU + 2])
+        split = python_split(plant, control, rec, h, at_rest, tau0, repeats)
     per_step = 1e6 / n
     return ClosedLoop(
         scenario=sc.name,
@@ -234,11 +235,18 @@ def _columns(rec: Recording, *names: str) -> list[tuple[float, ...]]:
 
 
 def python_split(
-    plant: Plant, control: Control, rec: Recording, h: float, initial_flags: tuple[bool, bool, bool], repeats: int
+    plant: Plant,
+    control: Control,
+    rec: Recording,
+    h: float,
+    initial_flags: tuple[bool, bool, bool],
+    initial_tau: tuple[float, float, float],
+    repeats: int,
 ) -> PythonSplit:
     """Time each stage of :func:`harness.master.simulate`'s chain alone, fed what it was fed in ``rec`` (a run
     from rest on ``plant``'s parameters): the generators of each segment (alpha, q, qd and the flags the FMU
-    reported after the step before, ``initial_flags`` at the start), beta and dbeta/ds at the run's s, the
+    reported after the step before, ``initial_flags`` at the start, and the efforts applied over the step before,
+    ``initial_tau`` at the start), beta and dbeta/ds at the run's s, the
     operational-space law and the PIDs on the run's signals."""
     q = _columns(rec, "q1", "q2", "q3")
     qd = _columns(rec, "qd1", "qd2", "qd3")
@@ -247,6 +255,8 @@ def python_split(
     qd_ref = _columns(rec, "qd_ref1", "qd_ref2", "qd_ref3")
     alpha, s, sd = rec["alpha"].tolist(), rec["s"].tolist(), rec["sd"].tolist()
     flags = [initial_flags, *(tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")[:-1])]
+    tau = [initial_tau, *_columns(rec, "tau1", "tau2", "tau3")[:-1]]
+    bounds = tau_bounds(plant)
     paths: list[tuple[float, float, int]] = []
     xd_ref: list[tuple[float, float, float]] = []
     for seg in rec.segments:
@@ -258,8 +268,10 @@ def python_split(
     def generators() -> None:
         paths.clear()
         for j, seg in enumerate(rec.segments):
-            step = PathGenerator(control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j)).step
-            paths.extend(step(alpha[k], q[k], qd[k], flags[k]) for k in range(seg.start, seg.stop))
+            step = make_generator(
+                control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j), bounds
+            ).step
+            paths.extend(step(alpha[k], q[k], qd[k], flags[k], tau[k]) for k in range(seg.start, seg.stop))
 
     def primitives() -> None:
         for seg in rec.segments:

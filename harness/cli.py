@@ -97,6 +97,40 @@ def _compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _optimal(args: argparse.Namespace) -> int:
+    import math
+
+    from .master import run_scenario
+    from .optimal import NoTargetError, ToppraMissingError, optimal_traversal
+    from .verdict import judge
+
+    scenario = _scenario(args.scenario, args.set)
+    try:
+        opt = optimal_traversal(scenario)
+    except NoTargetError as e:
+        print(f"wallmo optimal: {e}", file=sys.stderr)
+        return 2
+    except ToppraMissingError as e:
+        print(f"wallmo optimal: {e}", file=sys.stderr)
+        return 1
+    if not opt.ok:
+        print(f"wallmo optimal: {scenario.name}: no time-optimal bound: {opt.reason}", file=sys.stderr)
+        return 1
+    print(f"{scenario.name}, segment {opt.segment}: {opt.summary()}")
+    rows = []
+    for rule in GENERATORS:
+        rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
+        v = judge(rec, scenario)
+        t = v.time_to_target
+        reached = (f"{t:.4f}", f"{t / opt.time:.3f}") if math.isfinite(t) else ("not reached", "-")
+        verdict = "pass" if v.passed else "fail: " + ", ".join(f.split(":", 1)[0] for f in v.failures)
+        rows.append(f"| {rule} | {reached[0]} | {reached[1]} | {verdict} |")
+    print("| generator | time to target [s] | ratio to the bound | verdict |")
+    print("|---|---|---|---|")
+    print("\n".join(rows))
+    return 0
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from .sweep import load_sweep, run_sweep
     from .sweep.engines import DaskMissingError
@@ -192,6 +226,18 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter")
     _add_fmi_version(compare)
     compare.set_defaults(func=_compare)
+
+    optimal = sub.add_parser(
+        "optimal",
+        help="the time-optimal bound (TOPP-RA) of a scenario's targeted path, and each generator's time against it",
+    )
+    optimal.add_argument("scenario", help="a scenario TOML file or a shipped one, with a target")
+    optimal.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="an FMU parameter")
+    _add_fmi_version(
+        optimal, "co-simulate WallMo.fmu (2, default) or WallMo3.fmu (3); the bound comes from WallMo.fmu's Model "
+        "Exchange interface",
+    )  # fmt: skip
+    optimal.set_defaults(func=_optimal)
 
     demo = sub.add_parser("demo", help="the paper's Lift experiment with the saturation-aware generator")
     demo.add_argument("--out", default="out", help="output folder (default: out)")

@@ -29,7 +29,7 @@ import numpy as np
 
 from .controllers import JointPIDs, PIDGains, operational_space
 from .deviation import path_deviation
-from .generators import PathGenerator
+from .generators import Edge, Rule, make_generator
 from .joystick import MODES
 from .kinematics import Geometry
 from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Real
@@ -54,6 +54,13 @@ class PrimitiveRun:
     start: int
     stop: int
     primitive: Primitive
+    generator: Rule | None = None
+    """The path generator that ran the stretch (it says whether it stopped the path at an edge)."""
+
+    @property
+    def edge(self) -> Edge | None:
+        """Where the generator stopped the path short of its target at the end of the stretch, if it did."""
+        return self.generator.edge if self.generator is not None else None
 
 
 @dataclass
@@ -220,19 +227,21 @@ def simulate(
             name = MODES[mode]
             r = outs[start]
             prim = make_primitive(name, geom, (r[POSE], r[POSE + 1], r[POSE + 2]))
-            gen_step = PathGenerator(control.rule, prim, control.s_bar[name], h, path_range(len(segments))).step
-            segments.append(PrimitiveRun(name, start, stop, prim))
+            gen = make_generator(control.rule, prim, control.s_bar[name], h, path_range(len(segments)), (lo, hi))
+            gen_step = gen.step
+            segments.append(PrimitiveRun(name, start, stop, prim, gen))
             beta, dbeta_ds = prim.beta, prim.dbeta_ds
             f = flg[start]
             for k in range(start, stop):
-                # The outputs at t_k (offsets Q = 0, QD = 3, POSE = 12 of REAL_OUTPUTS; checked at import).
+                # The outputs at t_k (offsets Q = 0, QD = 3, TAU = 6, POSE = 12 of REAL_OUTPUTS; checked at import): tau
+                # is the effort applied over the last step.
                 q = (r[0], r[1], r[2])
                 v1 = r[3]
                 v2 = r[4]
                 v3 = r[5]
                 qd = (v1, v2, v3)
                 pose = (r[12], r[13], r[14])
-                path = gen_step(alphas[k], q, qd, (f[0], f[1], f[2]))
+                path = gen_step(alphas[k], q, qd, (f[0], f[1], f[2]), (r[6], r[7], r[8]))
                 s, sd, _ = path
                 x_ref = beta(s)
                 b1, b2, b3 = dbeta_ds(s)
@@ -277,8 +286,10 @@ def simulate(
     return Recording(_assemble(n, t0, h, alphas, runs, trace, outs, flg), segments)
 
 
-if (Q, QD, POSE) != (0, 3, 12):  # simulate's loop indexes the outputs with these offsets written out
-    raise ImportError(f"harness.plant's output layout changed (Q, QD, POSE = {Q}, {QD}, {POSE}); update simulate")
+if (Q, QD, TAU, POSE) != (0, 3, 6, 12):  # simulate's loop indexes the outputs with these offsets written out
+    raise ImportError(
+        f"harness.plant's output layout changed (Q, QD, TAU, POSE = {Q}, {QD}, {TAU}, {POSE}); update simulate"
+    )
 
 _N_TRACE = 12
 """Values the loop records per step (s, sd, i*, x_ref, qd_ref, tau_cmd)."""

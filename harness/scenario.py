@@ -77,6 +77,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
 from .controllers import PIDGains
+from .generators import DEFAULT_GENERATOR, GENERATORS
 from .joystick import PROFILE_KINDS, Joystick, Profile, Segment, SpeedKnob, read_csv
 from .kinematics import Geometry, KinematicsError, check_limits, inverse
 from .plant import fmu_path
@@ -95,11 +96,6 @@ __all__ = [
 
 Triple = tuple[float, float, float]
 
-GENERATORS: tuple[str, str, str] = ("nominal", "paper", "repaired")
-"""The trajectory generators a scenario can select: the nominal sd = alpha s_bar of Section 5.1, the
-saturation-aware rule of eqs. (6)-(10) as printed, and the harness's repaired version of it."""
-
-DEFAULT_GENERATOR = "repaired"
 
 PAPER_P: Triple = (0.5, 0.5, 1.0)
 """The operational-space gain P = diag(0.5, 0.5, 1) of Table 5."""

@@ -17,15 +17,17 @@ a sweep's results file):
   to the target by the segment's end; a stick that reverses or oscillates asks for somewhere else;
 * ``target_reachable``: the primitive's path from the start to the target stays inside Table 3's joint ranges
   and the arm can hold every point of it at rest within the torque limits (:func:`reachable`);
+* ``stopped_at_edge``: the generator stopped the path at an edge of the workspace short of the target and is
+  there at the end (``edge_s``: where, in s; the verdict's ``edge`` says why, in words);
 * ``peak_effort1..3``: the largest applied effort of each joint as a fraction of its bound in that direction
   (1.0: at tau_max or tau_min), ``saturated_time1..3``: how long each actuator was clamped (s);
 * ``end_stop``: a joint left its Table 3 range (the arm is in an end stop); ``runaway``: the deviation exceeded
   :data:`RUNAWAY` (100 mm).
 
 A run passes when its deviation is within ACCURACY, its final tracking error too, no end stop was touched, it
-did not run away, it ends at rest, and every target that the operator asked for and the arm can reach was
-reached.  A target the arm cannot reach or hold
-is not a failure to reach it; the run must still stop on the path, at rest, out of the end stops (a safe stop).
+did not run away, it ends at rest, every target that the operator asked for and the arm can reach was reached,
+and every such target it cannot reach or hold was stopped short of at an edge the generator reports (a safe
+stop: on the path, at rest, out of the end stops, and said so).
 """
 
 from __future__ import annotations
@@ -76,6 +78,8 @@ class Verdict:
     target_reached: bool | None
     target_asked: bool | None
     target_reachable: bool | None
+    stopped_at_edge: bool | None
+    edge_s: float
     time_to_target: float
     peak_effort1: float
     peak_effort2: float
@@ -87,6 +91,8 @@ class Verdict:
     runaway: bool
     wall_time: float = math.nan
     failures: list[str] = field(default_factory=list)
+    edge: str = ""
+    """Where and why the generator stopped the path short of its target ("" if it did not)."""
 
     @property
     def passed(self) -> bool:
@@ -102,6 +108,8 @@ class Verdict:
         if self.target_reached is not None:
             if self.target_reached:
                 reach = f", target reached after {self.time_to_target:.3f} s"
+            elif self.stopped_at_edge:
+                reach = f", target beyond the edge: stopped at {self.edge}"
             elif self.target_reachable is False:
                 reach = ", target beyond what the arm can reach or hold: stopped short"
             else:
@@ -116,7 +124,7 @@ class Verdict:
         )
 
 
-METRICS: tuple[str, ...] = tuple(f.name for f in fields(Verdict) if f.name != "failures")
+METRICS: tuple[str, ...] = tuple(f.name for f in fields(Verdict) if f.name not in ("failures", "edge"))
 """The metrics of a Verdict in their order (a sweep's results columns)."""
 
 
@@ -162,13 +170,21 @@ def judge(
     targeted = [(k, seg) for k, seg in enumerate(rec.segments) if scenario.target(k) is not None]
     reached: bool | None = None
     asked: bool | None = None
+    at_edge: bool | None = None
+    edge_s = math.nan
+    edge_text = ""
     t_target = math.nan
     if targeted:
         if reachable_target is None:
             reachable_target = reachable(scenario, holding)
         reached = True
         asked = True
+        at_edge = False
         for k, seg in targeted:
+            edge = seg.edge
+            if edge is not None:
+                at_edge, edge_s = True, edge.s
+                edge_text = f"s = {edge.s:.4f}: {edge.reason}"
             rows = np.arange(seg.start, seg.stop)
             asked = asked and _asked(rec["alpha"][rows], scenario.joystick.s_bar[seg.mode] * h,
                                      scenario.path_range(k), float(scenario.target(k)))  # fmt: skip
@@ -196,6 +212,8 @@ def judge(
         target_reached=reached,
         target_asked=asked,
         target_reachable=reachable_target,
+        stopped_at_edge=at_edge,
+        edge_s=edge_s,
         time_to_target=t_target,
         peak_effort1=float(peak[0]),
         peak_effort2=float(peak[1]),
@@ -206,6 +224,7 @@ def judge(
         end_stop=end_stop,
         runaway=max_dev > RUNAWAY,
         wall_time=wall_time,
+        edge=edge_text,
     )
     # Each failure is "kind: detail"; summaries count the kinds.
     if not math.isfinite(max_dev) or not np.all(np.isfinite(rec.data)):
@@ -222,6 +241,8 @@ def judge(
         v.failures.append("moving: not at rest at the end")
     if reached is False and reachable_target and asked:
         v.failures.append("target: the operator asked for a reachable target and the tool did not get there")
+    if reached is False and reachable_target is False and asked and not at_edge:
+        v.failures.append("edge: the target is beyond what the arm can reach or hold and no edge was reported")
     return v
 
 

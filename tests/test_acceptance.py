@@ -59,9 +59,11 @@ def test_nominal_saturates_inside_ranges_and_leaves_path(name: str) -> None:
     assert rec.deviation.max() > OFF_PATH
 
 
+@pytest.mark.parametrize("rule", ["repaired", "edge"])
 @pytest.mark.parametrize("name", SMOOTH)
-def test_repaired_on_path_reaches_target_at_rest(name: str) -> None:
-    rec = run(name, "repaired")
+def test_repaired_on_path_reaches_target_at_rest(name: str, rule: str) -> None:
+    """Today's repaired rule and the default (the repaired rule stopped at the workspace edges) alike."""
+    rec = run(name, rule)
     target = scenario(name).target(0)
     assert target is not None
     assert rec.data[:, -3:].any()  # the repaired rule runs with a saturated joint too
@@ -78,9 +80,10 @@ def test_paper_rule_as_printed_fails(name: str) -> None:
     assert run(name, "paper").deviation.max() > OFF_PATH
 
 
+@pytest.mark.parametrize("rule", ["repaired", "edge"])
 @pytest.mark.parametrize("name", ABRUPT)
-def test_repaired_abrupt_on_path_and_at_rest(name: str) -> None:
-    rec = run(name, "repaired")
+def test_repaired_abrupt_on_path_and_at_rest(name: str, rule: str) -> None:
+    rec = run(name, rule)
     alpha = rec["alpha"]
     assert alpha.max() == 1.0 and alpha.min() == -1.0  # full deflection both ways
     assert range_margin(name, rec) > RANGE_MARGIN

@@ -8,24 +8,25 @@ from pathlib import Path
 import pytest
 
 from harness.cli import main as wallmo
+from harness.generators import GENERATORS
 
 
 def test_run_writes_csv_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["run", "lift", "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "PASS" in out and "target reached after" in out
-    rows = list(csv.DictReader((tmp_path / "lift_repaired.csv").open()))
+    rows = list(csv.DictReader((tmp_path / "lift_edge.csv").open()))
     assert len(rows) == 20000
     assert max(float(r["deviation"]) for r in rows) < 1.5e-3
-    assert (tmp_path / "lift_repaired.png").stat().st_size > 10_000
+    assert (tmp_path / "lift_edge.png").stat().st_size > 10_000
 
 
 def test_compare_prints_a_row_per_generator(capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["compare", "lift"]) == 0
     table = capsys.readouterr().out.splitlines()
     rows = {line.split("|")[1].strip(): float(line.split("|")[2]) for line in table[2:]}
-    assert set(rows) == {"nominal", "paper", "repaired"}
-    assert rows["nominal"] > 5.0 > 1.5 > rows["repaired"]
+    assert set(rows) == set(GENERATORS)
+    assert rows["nominal"] > 5.0 > 1.5 > max(rows["repaired"], rows["edge"], rows["adaptive"])
 
 
 def test_unknown_scenario_is_a_clear_error(capsys: pytest.CaptureFixture[str]) -> None:

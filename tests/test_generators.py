@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.generators import PathGenerator
+from harness.generators import Rule, make_generator
 from harness.master import Recording
 
 
@@ -30,8 +30,8 @@ H = 1e-3
 FREE = (False, False, False)
 
 
-def gen(rule: str, s_range: tuple[float, float] = (-math.inf, math.inf), **kw: float) -> PathGenerator:
-    return PathGenerator(rule, Identity(), 1.0, H, s_range, **kw)  # type: ignore[arg-type]
+def gen(rule: str, s_range: tuple[float, float] = (-math.inf, math.inf), **kw: float) -> Rule:
+    return make_generator(rule, Identity(), 1.0, H, s_range, **kw)  # type: ignore[arg-type]
 
 
 def test_paper_argmin_picks_slow_joint_eq6() -> None:
@@ -138,3 +138,65 @@ def test_lift_repaired_tracks_and_reaches_target(payload: float) -> None:
     assert rec.deviation.max() < 1.5e-3
     assert rec["s"][-1] == pytest.approx(0.3, abs=5e-4)  # the scenario's target
     assert max(abs(rec[f"qd{i}"][-1]) for i in (1, 2, 3)) < 1e-2  # at rest at the target
+
+
+# -- the default rule: edges, and the fast rule against its plain version ----------------------------------------
+def edge_scenario(target: float, mode: str = "move", duration: float = 1.5):
+    """A Move (or other primitive) from q = (1.0, 0.75, 0.5708) at s_bar = 1, stick ramped to full in 50 ms and
+    held, 80 kg: the issue's case, where q2 reaches its lower limit after -0.07 m of Move."""
+    from harness.scenario import Scenario
+
+    d = 1.0 if target > 0 else -1.0
+    return Scenario.from_dict(
+        {
+            "name": f"{mode}_edge", "duration": duration, "step": 5e-5,
+            "start": {"q": [1.0, 0.75, 0.5708]}, "parameters": {"m_payload": 80.0, "h_int": 5e-5},
+            "joystick": {"s_bar": {mode: 1.0},
+                         "profile": {"kind": "ramp", "mode": mode, "t_start": 0.0, "t_end": 0.05, "alpha_end": d}},
+            "target": {"s": [target]},
+        },
+        ".",
+        source=f"{mode}_edge",
+    )  # fmt: skip
+
+
+def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
+    """Move -0.1 m where joint 2 leaves its range after ~ -0.07 m: the repaired rule runs into the end stops; the
+    default stops on the path inside the range, at rest, and reports the edge (joint 2)."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = edge_scenario(-0.1)
+    assert scenario.generator == "edge"
+    repaired = judge(run_scenario(scenario, rule="repaired"), scenario)
+    assert repaired.end_stop and repaired.runaway
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.target_reachable is False and v.stopped_at_edge
+    assert "joint 2" in v.edge
+    q2 = rec["q2"]
+    geom_q2_min = 0.702  # Table 3
+    assert q2.min() > geom_q2_min  # never in the end stop
+    assert -0.1 < v.edge_s < -0.05
+
+
+@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide"])
+def test_edge_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
+    """The fast rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the run's q,
+    qd and the saturation flags the FMU reported after the step before)."""
+    from harness.generators.reference import PlainEdgeAware
+    from harness.master import run_scenario
+    from harness.scenario import Scenario, shipped
+
+    scenario = Scenario.load(shipped(name))
+    rec = run_scenario(scenario, rule="edge")
+    assert any(rec[f"sat{i}"].any() for i in (1, 2, 3))  # the saturated branch is exercised too
+    sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]
+    for j, seg in enumerate(rec.segments):
+        plain = PlainEdgeAware(seg.primitive, scenario.joystick.s_bar[seg.mode], scenario.step, scenario.path_range(j))
+        for k in range(seg.start, seg.stop):
+            q = (rec["q1"][k], rec["q2"][k], rec["q3"][k])
+            qd = (rec["qd1"][k], rec["qd2"][k], rec["qd3"][k])
+            got = plain.step(float(rec["alpha"][k]), q, qd, sat[k - 1] if k else (False, False, False))
+            assert got == (rec["s"][k], rec["sd"][k], int(rec["i_star"][k])), f"step {k}"

@@ -102,7 +102,7 @@ def test_load_every_field(model_description: ModelDescription) -> None:
 
 def test_defaults(model_description: ModelDescription, md_start: dict[str, float]) -> None:
     s = Scenario.loads(MINIMAL, model_description=model_description)
-    assert s.generator == "repaired" and "repaired" in GENERATORS
+    assert s.generator == "edge" and "edge" in GENERATORS
     assert s.description == "" and s.start_q is None and s.start_pose is None and dict(s.parameters) == {}
     assert s.s_target is None and s.target(0) is None and s.path_range(0) == (-math.inf, math.inf)
     assert s.P == PAPER_P == (0.5, 0.5, 1.0)
@@ -334,7 +334,7 @@ def test_unknown_keys(tmp_path: Path, text: str, key: str, model_description: Mo
         (MINIMAL.replace("step = 0.01", "step = 0.0"), r": step: must be a positive number"),
         (MINIMAL.replace("step = 0.01", "step = 0.3"), r": step: duration = 1.0 s is not a whole number of steps"),
         (MINIMAL.replace("step = 0.01", "step = 2.0"), r": step: duration = 1.0 s is not a whole number"),
-        ('generator = "fast"\n' + MINIMAL, r": generator: 'fast' is not one of nominal, paper, repaired"),
+        ('generator = "fast"\n' + MINIMAL, r": generator: 'fast' is not one of " + ", ".join(GENERATORS)),
         ("name2 = 1\n" + MINIMAL, r": name2: unknown key"),
         ("name = 3\nduration = 1\nstep = 0.1\n", r": name: expected a string, got 3"),
         ('name = "x"\nduration = 1\nstep = 0.1\n', r": joystick: missing \(required\)"),

@@ -81,7 +81,8 @@ def write_summary(
         f"- within {1e3 * ACCURACY:g} mm of the path: {_rate(accurate, n)}",
         f"- reachable targets the operator asked for, reached: {_rate(reached, len(reachable))}",
         f"- targets beyond what the arm can reach or hold, stopped safely (on the path, at rest, no end stop): "
-        f"{_rate(safe, len(unreachable))}",
+        f"{_rate(safe, len(unreachable))}; of them stopped at an edge the generator reported: "
+        f"{_rate(sum(r['stopped_at_edge'] == 'true' for r in unreachable), len(unreachable))}",
         f"- end stop touched: {sum(r['end_stop'] == 'true' for r in ok)}; runaway (> 100 mm): "
         f"{sum(r['runaway'] == 'true' for r in ok)}; not at rest at the end: "
         f"{sum(r['end_at_rest'] == 'false' for r in ok)}",
