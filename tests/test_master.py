@@ -19,7 +19,7 @@ import pytest
 
 from harness import master
 from harness.controllers import PIDGains
-from harness.generators import GENERATORS, PathGenerator
+from harness.generators import GENERATORS, make_generator
 from harness.joystick import MODES
 from harness.kinematics import Geometry, joint_rates
 from harness.master import COLUMNS, Control, Recording, scenario_inputs, simulate, tau_bounds
@@ -98,10 +98,13 @@ def reference_simulate(plant: Plant, control: Control, modes: np.ndarray, alpha:
                 segments[-1].stop = k
             name = MODES[mode]
             prim = make_primitive(name, geom, pose)
-            gen = PathGenerator(control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)))
-            segments.append(master.PrimitiveRun(name, k, len(alpha), prim))
+            gen = make_generator(
+                control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)), (lo, hi)
+            )
+            segments.append(master.PrimitiveRun(name, k, len(alpha), prim, gen))
         a = float(alpha[k])
-        s, sd, i_star = gen.step(a, q, qd, (int(flags[0]), int(flags[1]), int(flags[2])))
+        tau = (out["tau[1]"], out["tau[2]"], out["tau[3]"])  # applied over the step before
+        s, sd, i_star = gen.step(a, q, qd, (int(flags[0]), int(flags[1]), int(flags[2])), tau)
         x_ref = prim.beta(s)
         db = prim.dbeta_ds(s)
         qd_ref = plain_operational_space(geom, q, pose, x_ref, tuple(d * sd for d in db), tuple(control.P))
