@@ -86,7 +86,8 @@ class JointLimitError(OutOfReach):
         self.excess = excess
 
 
-_UNITS = ("rad", "m", "rad")
+JOINT_UNITS = ("rad", "m", "rad")
+"""The unit of each joint's position (joint 1, 2, 3)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -242,7 +243,7 @@ def limit_violations(geom: Geometry, q: Sequence[float], *, tol: float = DEFAULT
         v = float(q[i])
         lo = geom.q_min[i]
         hi = geom.q_max[i]
-        unit = _UNITS[i]
+        unit = JOINT_UNITS[i]
         if v < lo - tol:
             out.append(
                 JointLimitError(

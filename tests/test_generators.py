@@ -175,9 +175,7 @@ def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
     assert v.passed, v.failures
     assert v.target_reachable is False and v.stopped_at_edge
     assert "joint 2" in v.edge
-    q2 = rec["q2"]
-    geom_q2_min = 0.702  # Table 3
-    assert q2.min() > geom_q2_min  # never in the end stop
+    assert rec["q2"].min() > scenario.geometry().q_min[1]  # never in the end stop
     assert -0.1 < v.edge_s < -0.05
 
 

@@ -59,10 +59,10 @@ def make_generator(
     **options: object,
 ) -> Rule:
     """A generator of rule ``rule`` for one primitive; ``tau_bounds`` = (tau_min, tau_max), the actuator bounds
-    (the adaptive rule reads them; the others do not), ``options`` the rule's own keywords."""
+    (handed to the rules that read them, :attr:`Rule.reads_bounds`), ``options`` the rule's own keywords."""
     if rule not in RULES:
         raise ValueError(f"unknown generator {rule!r}; choose one of {', '.join(GENERATORS)}")
     cls = RULES[rule]
-    if cls is Adaptive and tau_bounds is not None:
+    if cls.reads_bounds and tau_bounds is not None:
         options = {**options, "tau_min": tau_bounds[0], "tau_max": tau_bounds[1]}
     return cls(primitive, s_bar, h, s_range, **options)

@@ -1,5 +1,5 @@
-"""The adaptive rule (the default): the repaired rule's structure with the path accelerations learned online
-from the effort margins, and the path stopped at the edges of what the arm can reach or hold.
+"""The adaptive rule (experimental): the edge-aware rule with the path accelerations learned online from the
+effort margins, and the path stopped where the arm could no longer be held.
 
 Model-free at run time: no dynamic model and no payload.  It uses what a real robot measures: the joint positions
 and velocities, the applied efforts and the actuator bounds (the same numbers the PIDs' anti-windup uses), and
@@ -88,7 +88,6 @@ class Capability:
         self.wxy = [0.0, 0.0, 0.0]
         self.m: list[float] | None = None
         self.r = [0.0, 0.0, 0.0]
-        self.var_held = 0.0
 
     def update(self, x: float, y: Sequence[float]) -> None:
         """One sample: the path acceleration x over the last period and the mean applied efforts y over it."""
@@ -101,13 +100,8 @@ class Capability:
             self.wxy[i] = f * self.wxy[i] + x * y[i]
         mean_x = self.wx / self.w
         var = self.wxx / self.w - mean_x * mean_x
-        # Only a fit at least half as well conditioned as the one held replaces it (the held one's variance fading
-        # with the memory): as a steady acceleration fills the memory the variance falls and the fit becomes
-        # noise; taking it made joint 1's slope jump from 113 to 21 N m s^2/m within 5 ms.
-        self.var_held *= f
-        if var >= VAR_MIN and var >= 0.5 * self.var_held:
+        if var >= VAR_MIN:
             self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
-            self.var_held = max(var, self.var_held)
         if self.m is not None:
             # The weighted fit's intercept: r over the memory, steadier than one sample's y - m x (the finite
             # difference of the path speed and the mean effort are not quite simultaneous).
@@ -135,6 +129,7 @@ class Adaptive(EdgeAware):
     """The adaptive rule (module docstring).  ``tau_min`` / ``tau_max``: the actuator bounds (Table 3)."""
 
     name = "adaptive"
+    reads_bounds = True
     summary = "experimental: the edge-aware rule with path accelerations learned from the effort margins"
 
     def __init__(

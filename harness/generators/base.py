@@ -51,6 +51,8 @@ class Rule(ABC):
     """The rule's name in scenarios and on the command line."""
     summary: ClassVar[str]
     """One line for help texts."""
+    reads_bounds: ClassVar[bool] = False
+    """Whether the rule takes the actuator bounds (keywords ``tau_min``, ``tau_max``)."""
 
     def __init__(
         self,

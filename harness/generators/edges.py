@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from ..kinematics import KinematicsError
+from ..kinematics import JOINT_UNITS, KinematicsError
 from ..primitives import Primitive, PrimitiveError
 from .base import Edge
 
@@ -22,7 +22,6 @@ SCAN_STEP = 2e-3
 REACH = 2.5
 """How far (m or rad of s) an unlimited path is scanned: farther than any joint range allows along any
 primitive (joint 2 spans 0.70-1.59 m, joints 1 and 3 under 2.3 rad)."""
-_UNITS = ("rad", "m", "rad")
 
 
 def _violation(prim: Primitive, s: float, q0: tuple[float, float, float], margin: tuple) -> str | None:
@@ -38,9 +37,9 @@ def _violation(prim: Primitive, s: float, q0: tuple[float, float, float], margin
         hi = g.q_max[i] - margin[i]
         # A start already within the margin may still move inward; only moving further out is refused.
         if q[i] < lo and q[i] < q0[i]:
-            return f"joint {i + 1} would leave its range (q{i + 1} >= {g.q_min[i]:g} {_UNITS[i]})"
+            return f"joint {i + 1} would leave its range (q{i + 1} >= {g.q_min[i]:g} {JOINT_UNITS[i]})"
         if q[i] > hi and q[i] > q0[i]:
-            return f"joint {i + 1} would leave its range (q{i + 1} <= {g.q_max[i]:g} {_UNITS[i]})"
+            return f"joint {i + 1} would leave its range (q{i + 1} <= {g.q_max[i]:g} {JOINT_UNITS[i]})"
     return None
 
 
