@@ -19,6 +19,9 @@ a sweep's results file):
   and the arm can hold every point of it at rest within the torque limits (:func:`reachable`);
 * ``stopped_at_edge``: the generator stopped the path at an edge of the workspace short of the target and is
   there at the end (``edge_s``: where, in s; the verdict's ``edge`` says why, in words);
+* ``follow_rms``: how closely the path speed followed the stick, the RMS of sd - alpha s_bar over the run
+  (units of s per s; braking at targets and edges counts too); ``stop_distance``: how far the path went after the
+  stick's last release (|s| travelled from the release to the end, m or rad; NaN if the stick is never released);
 * ``peak_effort1..3``: the largest applied effort of each joint as a fraction of its bound in that direction
   (1.0: at tau_max or tau_min), ``saturated_time1..3``: how long each actuator was clamped (s);
 * ``end_stop``: a joint left its Table 3 range (the arm is in an end stop); ``runaway``: the deviation exceeded
@@ -81,6 +84,8 @@ class Verdict:
     stopped_at_edge: bool | None
     edge_s: float
     time_to_target: float
+    follow_rms: float
+    stop_distance: float
     peak_effort1: float
     peak_effort2: float
     peak_effort3: float
@@ -203,6 +208,7 @@ def judge(
     else:
         reachable_target = None
 
+    follow, stop = _following(rec, scenario)
     v = Verdict(
         max_deviation_mm=1e3 * max_dev,
         max_orientation_error_mrad=1e3 * float(np.abs(rec.orientation_error).max()) if n else 0.0,
@@ -215,6 +221,8 @@ def judge(
         stopped_at_edge=at_edge,
         edge_s=edge_s,
         time_to_target=t_target,
+        follow_rms=follow,
+        stop_distance=stop,
         peak_effort1=float(peak[0]),
         peak_effort2=float(peak[1]),
         peak_effort3=float(peak[2]),
@@ -244,6 +252,22 @@ def judge(
     if reached is False and reachable_target is False and asked and not at_edge:
         v.failures.append("edge: the target is beyond what the arm can reach or hold and no edge was reported")
     return v
+
+
+def _following(rec: Recording, scenario: Scenario) -> tuple[float, float]:
+    """(RMS of sd - alpha s_bar, path distance after the last release) of a recording (module docstring)."""
+    if not len(rec):
+        return math.nan, math.nan
+    s_bar = np.zeros(len(rec))
+    for seg in rec.segments:
+        s_bar[seg.start : seg.stop] = scenario.joystick.s_bar[seg.mode]
+    alpha = rec["alpha"]
+    follow = float(np.sqrt(np.mean((rec["sd"] - alpha * s_bar) ** 2)))
+    pushed = np.flatnonzero(alpha != 0.0)
+    if not len(pushed) or pushed[-1] + 1 >= len(rec):
+        return follow, math.nan
+    release = int(pushed[-1]) + 1
+    return follow, float(abs(rec["s"][-1] - rec["s"][release]))
 
 
 def _asked(alpha: np.ndarray, ds: float, s_range: tuple[float, float], s_target: float) -> bool:

@@ -59,10 +59,10 @@ def test_nominal_saturates_inside_ranges_and_leaves_path(name: str) -> None:
     assert rec.deviation.max() > OFF_PATH
 
 
-@pytest.mark.parametrize("rule", ["repaired", "edge"])
+@pytest.mark.parametrize("rule", ["repaired", "edge", "adaptive"])
 @pytest.mark.parametrize("name", SMOOTH)
 def test_repaired_on_path_reaches_target_at_rest(name: str, rule: str) -> None:
-    """Today's repaired rule and the default (the repaired rule stopped at the workspace edges) alike."""
+    """The repaired rule, the edge rule and the default (adaptive) alike."""
     rec = run(name, rule)
     target = scenario(name).target(0)
     assert target is not None
@@ -80,7 +80,7 @@ def test_paper_rule_as_printed_fails(name: str) -> None:
     assert run(name, "paper").deviation.max() > OFF_PATH
 
 
-@pytest.mark.parametrize("rule", ["repaired", "edge"])
+@pytest.mark.parametrize("rule", ["repaired", "edge", "adaptive"])
 @pytest.mark.parametrize("name", ABRUPT)
 def test_repaired_abrupt_on_path_and_at_rest(name: str, rule: str) -> None:
     rec = run(name, rule)

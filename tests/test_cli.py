@@ -15,10 +15,10 @@ def test_run_writes_csv_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert wallmo(["run", "lift", "--out", str(tmp_path), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "PASS" in out and "target reached after" in out
-    rows = list(csv.DictReader((tmp_path / "lift_edge.csv").open()))
+    rows = list(csv.DictReader((tmp_path / "lift_adaptive.csv").open()))
     assert len(rows) == 20000
     assert max(float(r["deviation"]) for r in rows) < 1.5e-3
-    assert (tmp_path / "lift_edge.png").stat().st_size > 10_000
+    assert (tmp_path / "lift_adaptive.png").stat().st_size > 10_000
 
 
 def test_compare_prints_a_row_per_generator(capsys: pytest.CaptureFixture[str]) -> None:

@@ -167,10 +167,9 @@ def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
     from harness.verdict import judge
 
     scenario = edge_scenario(-0.1)
-    assert scenario.generator == "edge"
     repaired = judge(run_scenario(scenario, rule="repaired"), scenario)
     assert repaired.end_stop and repaired.runaway
-    rec = run_scenario(scenario)
+    rec = run_scenario(scenario, rule="edge")
     v = judge(rec, scenario)
     assert v.passed, v.failures
     assert v.target_reachable is False and v.stopped_at_edge
@@ -179,22 +178,36 @@ def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
     assert -0.1 < v.edge_s < -0.05
 
 
-@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide"])
-def test_edge_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
-    """The fast rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the run's q,
-    qd and the saturation flags the FMU reported after the step before)."""
-    from harness.generators.reference import PlainEdgeAware
-    from harness.master import run_scenario
+@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "move_edge"])
+def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
+    """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
+    run's q, qd, the saturation flags the FMU reported after the step before and the efforts applied over it)."""
+    from harness.generators import DEFAULT_GENERATOR
+    from harness.generators.reference import PlainAdaptive
+    from harness.master import run_scenario, tau_bounds
+    from harness.plant import Plant
     from harness.scenario import Scenario, shipped
 
-    scenario = Scenario.load(shipped(name))
-    rec = run_scenario(scenario, rule="edge")
-    assert any(rec[f"sat{i}"].any() for i in (1, 2, 3))  # the saturated branch is exercised too
+    assert DEFAULT_GENERATOR == "adaptive"
+    scenario = edge_scenario(-0.1) if name == "move_edge" else Scenario.load(shipped(name))
+    rec = run_scenario(scenario)
+    # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end).
+    assert name == "move_edge" or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+    with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
+        lo, hi = tau_bounds(plant)
     sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]
+    tau = [(rec["tau1"][k], rec["tau2"][k], rec["tau3"][k]) for k in range(len(rec))]
+    planned = False
     for j, seg in enumerate(rec.segments):
-        plain = PlainEdgeAware(seg.primitive, scenario.joystick.s_bar[seg.mode], scenario.step, scenario.path_range(j))
+        plain = PlainAdaptive(seg.primitive, scenario.joystick.s_bar[seg.mode], scenario.step, scenario.path_range(j),
+                              lo, hi)  # fmt: skip
         for k in range(seg.start, seg.stop):
             q = (rec["q1"][k], rec["q2"][k], rec["q3"][k])
             qd = (rec["qd1"][k], rec["qd2"][k], rec["qd3"][k])
-            got = plain.step(float(rec["alpha"][k]), q, qd, sat[k - 1] if k else (False, False, False))
+            before = (tau[k - 1], sat[k - 1]) if k else ((0.0, 0.0, 0.0), (False, False, False))
+            got = plain.step(float(rec["alpha"][k]), q, qd, before[1], before[0])
             assert got == (rec["s"][k], rec["sd"][k], int(rec["i_star"][k])), f"step {k}"
+            planned = planned or plain.brake_up < 2.0 or plain.brake_down < 2.0
+    # The learned plan lowered the braking at some step, so that branch is compared too (the Move to the kinematic
+    # edge has room to spare and brakes at the edge rule's rate throughout).
+    assert planned or name == "move_edge"

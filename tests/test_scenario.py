@@ -102,7 +102,7 @@ def test_load_every_field(model_description: ModelDescription) -> None:
 
 def test_defaults(model_description: ModelDescription, md_start: dict[str, float]) -> None:
     s = Scenario.loads(MINIMAL, model_description=model_description)
-    assert s.generator == "edge" and "edge" in GENERATORS
+    assert s.generator == "adaptive" and "adaptive" in GENERATORS
     assert s.description == "" and s.start_q is None and s.start_pose is None and dict(s.parameters) == {}
     assert s.s_target is None and s.target(0) is None and s.path_range(0) == (-math.inf, math.inf)
     assert s.P == PAPER_P == (0.5, 0.5, 1.0)

@@ -21,6 +21,7 @@ from harness.scenario import ScenarioError
 from harness.sweep import load_sweep, run_sweep
 from harness.sweep.results import ResultsFile
 from harness.sweep.spec import check_cases, parse_sweep, shipped_sweep
+from harness.sweep.worker import BOUND_COLUMNS
 from harness.verdict import METRICS
 
 SMOKE = shipped_sweep("smoke")
@@ -53,6 +54,19 @@ def test_smoke_sweep_expands_to_the_same_cases_every_time() -> None:
     assert len({(c.axes["primitive"], c.axes["payload"], c.axes["operator.family"]) for c in a}) == 24
     assert len({c.axes["s_bar"] for c in a}) == 2
     assert all(0.1 <= c.axes["s_bar"] <= 1.0 for c in a)
+
+
+def test_grid_cases_of_one_draw_start_from_the_same_pose() -> None:
+    """The traversal sweep crosses a generator axis with random draws: the three generators of a draw run the same
+    case from the same start pose, so their rows compare like with like."""
+    cases = check_cases(load_sweep("traversal"))
+    assert len(cases) == 3 * 120
+    for j in range(0, len(cases), 3):
+        group = cases[j : j + 3]
+        assert [c.axes["generator"] for c in group] == ["repaired", "edge", "adaptive"]
+        assert all(c.axes["start.q"] == group[0].axes["start.q"] for c in group)
+        assert all(c.data["target"] == group[0].data["target"] for c in group)
+    assert len({tuple(c.axes["start.q"]) for c in cases}) == 120
 
 
 def test_holdable_poses_are_holdable_at_the_cases_payload() -> None:
@@ -155,7 +169,11 @@ def test_results_have_a_row_per_case_with_every_column(smoke_two_workers: Path) 
     rows = _rows(smoke_two_workers)
     assert [int(r["case"]) for r in rows] == list(range(48))
     assert all(r["status"] == "ok" for r in rows)
-    assert set(METRICS) <= set(rows[0])
+    assert set(METRICS) <= set(rows[0]) and set(BOUND_COLUMNS) <= set(rows[0])
+    # The time-optimal traversal bounds every generator's time to target from below; the verdict's "there" (within
+    # 1.5 mm and slower than 0.01) may come a little before the exact rest-to-rest arrival the bound times.
+    ratios = [float(r["time_ratio"]) for r in rows if math.isfinite(float(r["time_ratio"]))]
+    assert ratios and min(ratios) > 0.98
     for name in ("summary.md", "deviation_by_axis.png", "joint_box.png", "cases/case_00047.toml"):
         assert (smoke_two_workers / name).is_file()
     summary = (smoke_two_workers / "summary.md").read_text()

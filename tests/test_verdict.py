@@ -56,6 +56,26 @@ def test_time_to_target_is_measured_on_the_tool(lift: Scenario) -> None:
     assert b.time_to_target == pytest.approx(a.time_to_target, abs=2 * lift.step)
 
 
+def test_following_the_stick_and_stopping_after_the_release() -> None:
+    """Nominal (Fig. 6) is sd = alpha s_bar exactly, so it follows the stick with RMS 0 and stops dead at the
+    release; the edge rule ramps sd at a_rate = 2 m/s^2, so it lags the stick and, released at speed v with no
+    joint saturated (no glass: at 80 kg joint 1 saturates braking and the path runs on 11 % farther), runs on for
+    v^2 / (2 a_rate) less the half step the discrete ramp saves."""
+    from harness.generators import A_RATE
+
+    abrupt = Scenario.load(shipped("lift_abrupt"))
+    abrupt = abrupt.with_overrides(parameters={**abrupt.parameters, "m_payload": 0.0})
+    nominal = judge(run_scenario(abrupt, rule="nominal"), abrupt)
+    assert nominal.follow_rms == 0.0 and nominal.stop_distance == 0.0
+    rec = run_scenario(abrupt, rule="edge")
+    edge = judge(rec, abrupt)
+    assert edge.follow_rms > 0.05
+    release = int(np.flatnonzero(rec["alpha"] != 0.0)[-1]) + 1
+    v = abs(rec["sd"][release - 1])
+    assert v > 0.1 and not rec.data[release:, -3:].any()
+    assert edge.stop_distance == pytest.approx(v * v / (2 * A_RATE) - v * abrupt.step / 2, rel=1e-6)
+
+
 def test_asked_follows_the_operators_nominal_path() -> None:
     ds = 1e-3
     held = np.ones(400)

@@ -46,7 +46,7 @@ RULES: dict[str, type[Rule]] = {cls.name: cls for cls in (Nominal, Paper, Repair
 """The rules by name."""
 GENERATORS: tuple[str, ...] = tuple(RULES)
 """The rule names, in the order tables list them."""
-DEFAULT_GENERATOR = EdgeAware.name
+DEFAULT_GENERATOR = Adaptive.name
 
 
 def make_generator(

@@ -1,33 +1,39 @@
-"""The adaptive rule (experimental): the edge-aware rule with the path accelerations learned online from the
-effort margins, and the path stopped where the arm could no longer be held.
+"""The adaptive rule: the edge-aware rule, braking within what the actuators can give, learned online from the
+effort margins, and stopping before the arm can no longer be held.
 
 Model-free at run time: no dynamic model and no payload.  It uses what a real robot measures: the joint positions
-and velocities, the applied efforts and the actuator bounds (the same numbers the PIDs' anti-windup uses), and
-the kinematics the operational-space control already uses.
+and velocities, the applied efforts and the actuator bounds (the same numbers the PIDs' anti-windup uses), and the
+kinematics the operational-space control already uses.
 
 Along a path q(s) the effort of joint i is affine in the path acceleration (Section 5.1 with q = q(s)):
 
     tau_i = m_i(s) sdd + r_i(s, sd),   m_i = (M(q) dq/ds)_i,   r_i = (M q'' sd^2 + C qd + g + kf qd)_i.
 
-The rule does not know m_i or r_i; :class:`Capability` estimates both per joint from the measured path
-acceleration and the applied effort (exponentially weighted least squares over the last ~50 ms, updated once per
-millisecond), and the actuator bounds then give the path accelerations the joints can follow now:
-tau_min_i <= m_i sdd + r_i <= tau_max_i for every joint is an interval [A_lo, A_hi] of sdd.  What each piece
-fixes (docs/trajectory_generation.md has the experiments):
+The rule does not know m_i or r_i.  :class:`Margins` estimates them per joint from the reference's path
+acceleration and the applied effort, one sample a millisecond: m_i by weighted least squares over ~0.1 s, started
+from the rest the arm is in (where r_i is the holding effort the integrators carry and sdd = 0) and skipping the
+~25 ms the loops take to settle after each change of the acceleration; r_i as a low-pass of tau_i - m_i sdd.  The
+edge-aware rule's own piecewise-constant path acceleration (ramps at 2 m/s^2) is the excitation; on slide.toml
+the fit gives joint 1's slope as 50.3 N m s^2/rad where the FMU's M(q) dq/ds is 50.1.  Braking in the
+direction of motion d at deceleration D changes joint i's effort by -d m_i D, so the room r_i leaves to the bound
+on that side, less a reserve for the loops' own transients, allows D_i = room_i / |m_i|; and as the arm moves the
+room changes at the rate r_i drifts along s (the holding torque grows as the arm reaches out).  With both, the
+rule knows ahead of time how far it can still go and stop:
 
-1. **Rates learned, not fixed.**  The repaired rule's A_RATE = A_BRAKE = 2 made it 1.5-2.5 times slower than the
-   time-optimal traversal.  Here the path speeds up at A_hi (at the bound of the limiting joint: where that is
-   optimistic the joint saturates and eq. 6 lets it set the path, as the paper intends), slows down at
-   KAPPA_RATE A_lo and brakes toward an end at KAPPA_BRAKE of what the joints give.  Before anything is learned
-   (the first milliseconds of a motion) it runs at the repaired rule's 2 m/s^2.
-2. **Kinematic edges** (:mod:`harness.generators.edges`): the ends of the range are moved in to where a joint
-   would leave its Table 3 range; the envelope then stops the path there as at a target.
-3. **Holding edge**: where r_i drifts toward a bound along the path (the holding torque grows as the arm
-   reaches out), its slope along s extrapolates where the joint could no longer hold the arm within
-   HOLD_MARGIN of its bound, and that point becomes the end.  The margin shrinks before it is gone, so the rule
-   knows in time.
-4. Everything else is the repaired rule: the saturated joint that lags (or overruns while braking) sets the path
-   (eqs. 6-10, :func:`harness.generators.base.select`), sd stays continuous, and nothing runs away at rest.
+1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x),
+   linear in x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path; until it is known
+   each joint's room is assumed gone within X_PRIOR).  The end ahead moves in to the first x where D(x) falls to
+   D_MIN or a holding effort reaches its reserve, and the braking envelope plans with KAPPA of the mean of D over
+   the way there (the trapezoid, exact for a linear D): sd^2 <= KAPPA (D(0) + D(x_end)) x_end.  It is never
+   bolder than the edge-aware rule's 2 m/s^2.
+2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
+   edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
+   instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
+3. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
+   saturated joint, bumpless speed, path accelerations of 2 m/s^2): below V_PLAN, and before anything has been
+   learned, it is that rule exactly.  It is therefore no faster than the edge rule; it is safer.
+
+What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
 
 from __future__ import annotations
@@ -38,59 +44,74 @@ from collections.abc import Sequence
 from ..primitives import Primitive
 from .base import Edge, Triple
 from .edge_aware import EdgeAware
-from .repaired import A_RATE
 
 BLOCK = 1e-3
-"""The estimator's sampling period (s): one update per millisecond, a rate a real controller runs at."""
-T_LEARN = 0.05
-"""Memory of the estimator (s): old samples weigh exp(-age / T_LEARN)."""
+"""The estimator's sampling period (s): one sample per millisecond, a rate a real controller runs at."""
+T_SLOPE = 0.1
+"""Memory of the fit of m_i (s): old samples weigh exp(-age / T_SLOPE)."""
+REST_WEIGHT = 20.0
+"""How many samples' worth the rest the run starts from (sdd = 0, the holding efforts) weighs in the fit."""
 VAR_MIN = 0.05
-"""Least variance of the path acceleration ((m/s^2)^2 or (rad/s^2)^2) over the memory for the slopes m_i to be
-re-estimated; below it they keep their last value and only r_i follows the efforts."""
-A_FLOOR = 0.5
-"""The least path acceleration the rule allows itself either way (units of s per s^2), so that a pessimistic
-estimate cannot freeze the path."""
-A_CAP = 40.0
-"""The largest path acceleration the rule asks for, whatever the estimate says."""
-BRAKE_CAP = 6.0
-"""The largest path deceleration the rule plans with (units of s per s^2)."""
-RECOVER = 1.05
-"""Largest growth of a learned rate per estimator period (a factor)."""
-KAPPA_RATE = 0.9
-"""Fraction of the learned deceleration used when the stick asks for less speed."""
-KAPPA_BRAKE = 0.6
-"""Fraction of the learned deceleration the braking envelope toward an end plans with: the capability changes
-along the remaining path, and the envelope commits to it in advance."""
-HOLD_MARGIN = 0.01
-"""How close (fraction of the actuator range) to a bound the holding effort may come where the path stops."""
-HOLD_DS = 0.01
-"""Path distance (m or rad) over which the drift of r_i along s is measured."""
-HOLD_WATCH = 0.12
-"""Only a joint whose effort r_i is within this fraction of its actuator range of a bound is watched for the
-holding edge: farther out, extrapolating a slope measured over HOLD_DS predicts edges that are not there (a
-transient of the estimate read as a drift stopped a Move 4 mm ahead at full speed)."""
-SETTLE = 0.05
-"""How long (s) the estimator must have run before its r_i is used for the holding edge."""
+"""Least variance of the path acceleration ((m/s^2)^2 or (rad/s^2)^2) over the memory for m_i to be estimated."""
+X_STEP = 0.3
+"""A change of the path acceleration between two samples (units of s per s^2) after which the loops settle."""
+SETTLE_SAMPLES = 25
+"""Samples the slope fit skips after such a change (25 ms at one a millisecond)."""
+T_EFFORT = 0.03
+"""Time constant (s) of the low-pass that gives r_i from tau_i - m_i sdd."""
+RESERVE = 0.02
+"""Fraction of each actuator's range kept free of the plan, for the loops' own effort swings."""
+KAPPA = 0.85
+"""Fraction of the braking deceleration the envelope plans with."""
+D_MIN = 0.05
+"""Least deceleration (units of s per s^2) the rule keeps at the point it plans to stop at."""
+V_PLAN = 0.05
+"""Below this fraction of s_bar the path is (nearly) at rest and the rule brakes as the edge-aware one."""
+DRIFT_DS = 0.03
+"""Memory of the fit of the drift d r_i / ds, in path distance (m or rad): samples weigh exp(-distance / DRIFT_DS)."""
+DRIFT_SPREAD = 6e-3
+"""Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted."""
+X_PRIOR = 0.1
+"""Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
-not limit it."""
+not limit the braking."""
 
 
-class Capability:
-    """Per joint, the affine map tau_i = m_i sdd + r_i along the path, estimated online (module docstring), and
-    the interval of path accelerations [a_lo, a_hi] the actuator bounds allow with it."""
+class Margins:
+    """Per joint the slope m_i and the effort r_i of tau_i = m_i sdd + r_i along the path (module docstring),
+    from one sample per period: the path acceleration x over the period and the mean applied efforts y."""
 
-    def __init__(self, tau_min: Triple, tau_max: Triple, period: float) -> None:
-        self.tau_min, self.tau_max = tau_min, tau_max
-        self.forget = math.exp(-period / T_LEARN)
+    def __init__(self, period: float) -> None:
+        self.forget = math.exp(-period / T_SLOPE)
+        self.smooth = 1.0 - math.exp(-period / T_EFFORT)
         self.w = self.wx = self.wxx = 0.0
         self.wy = [0.0, 0.0, 0.0]
         self.wxy = [0.0, 0.0, 0.0]
         self.m: list[float] | None = None
-        self.r = [0.0, 0.0, 0.0]
+        self.r: list[float] | None = None
+        self.x_last = 0.0
+        self.quiet = 0
+
+    def start(self, y: Sequence[float]) -> None:
+        """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry), worth
+        REST_WEIGHT samples."""
+        self.w, self.wy = REST_WEIGHT, [REST_WEIGHT * v for v in y]
+        self.r = list(y)
 
     def update(self, x: float, y: Sequence[float]) -> None:
-        """One sample: the path acceleration x over the last period and the mean applied efforts y over it."""
+        m = self.m or (0.0, 0.0, 0.0)
+        now = [y[i] - m[i] * x for i in range(3)]
+        k = self.smooth
+        self.r = [self.r[i] + k * (now[i] - self.r[i]) for i in range(3)] if self.r is not None else now
+        # The loops take ~30 ms to settle after the path acceleration changes (the efforts swing +-50 N m while
+        # they do); samples from that time would bend the slope fit, so it skips them.
+        if abs(x - self.x_last) > X_STEP:
+            self.quiet = SETTLE_SAMPLES
+        self.x_last = x
+        if self.quiet > 0:
+            self.quiet -= 1
+            return
         f = self.forget
         self.w = f * self.w + 1.0
         self.wx = f * self.wx + x
@@ -102,27 +123,6 @@ class Capability:
         var = self.wxx / self.w - mean_x * mean_x
         if var >= VAR_MIN:
             self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
-        if self.m is not None:
-            # The weighted fit's intercept: r over the memory, steadier than one sample's y - m x (the finite
-            # difference of the path speed and the mean effort are not quite simultaneous).
-            self.r = [(self.wy[i] - self.m[i] * self.wx) / self.w for i in range(3)]
-
-    def interval(self) -> tuple[float, float] | None:
-        """[a_lo, a_hi]: the path accelerations every joint can give now (None before the slopes are known)."""
-        if self.m is None:
-            return None
-        a_lo, a_hi = -math.inf, math.inf
-        for i in range(3):
-            lo, hi, m = self.tau_min[i], self.tau_max[i], self.m[i]
-            if abs(m) < M_MIN * (hi - lo):
-                continue
-            e1 = (lo - self.r[i]) / m
-            e2 = (hi - self.r[i]) / m
-            if e1 > e2:
-                e1, e2 = e2, e1
-            a_lo = max(a_lo, e1)
-            a_hi = min(a_hi, e2)
-        return a_lo, a_hi
 
 
 class Adaptive(EdgeAware):
@@ -130,7 +130,7 @@ class Adaptive(EdgeAware):
 
     name = "adaptive"
     reads_bounds = True
-    summary = "experimental: the edge-aware rule with path accelerations learned from the effort margins"
+    summary = "the edge-aware rule braking within the effort margins it learns online"
 
     def __init__(
         self,
@@ -142,113 +142,137 @@ class Adaptive(EdgeAware):
         tau_max: Triple = (1000.0, 3600.0, 412.0),
     ) -> None:
         super().__init__(primitive, s_bar, h, s_range)
+        self.tau_min, self.tau_max = tau_min, tau_max
         self._period = max(1, round(BLOCK / h))
-        self.capability = Capability(tau_min, tau_max, self._period * h)
+        self.margins = Margins(self._period * h)
         self._count = 0
+        self._started = False
         self._tau_sum = [0.0, 0.0, 0.0]
-        self._sigma = 0.0
-        self._anchor: tuple[float, list[float]] | None = None
-        self._slope = [0.0, 0.0, 0.0]
-        self._heading = 0.0
-        self._learned = 0
-        self._saturated_seen = False
-        self._up = self._down = A_RATE
+        self._sd_sampled = 0.0
+        # Moments of the drift fit: weight, s, s^2, r_i, s r_i (decaying with the distance travelled).
+        self._dw = self._ds = self._dss = 0.0
+        self._dr = [0.0, 0.0, 0.0]
+        self._dsr = [0.0, 0.0, 0.0]
+        self._s_last = 0.0
+        self._drift: list[float] | None = None
 
-    def _path_speed(self, q: Triple, qd: Triple) -> float:
-        """The measured path speed: qd projected on dq/ds at the reference point (least squares)."""
-        dq = self.primitive.dq_ds(self.state.s)
-        num = dq[0] * qd[0] + dq[1] * qd[1] + dq[2] * qd[2]
-        den = dq[0] * dq[0] + dq[1] * dq[1] + dq[2] * dq[2]
-        return num / den if den > 0.0 else 0.0
-
-    def _learn(self, q: Triple, qd: Triple) -> None:
-        """Once per BLOCK: a sample for the estimator, the rates it allows, and the holding edge."""
+    def _learn(self, qd: Triple) -> None:
+        """Once per BLOCK: a sample for the estimator, and the braking plan it allows."""
         n = self._count
-        period = n * self.h
-        sigma = self._path_speed(q, qd)
-        x = (sigma - self._sigma) / period
-        self._sigma = sigma
-        cap = self.capability
-        if not self._saturated_seen:
-            # A saturated actuator pulls the tool off the path, where qdd is no longer q' sdd and the samples
-            # do not fit the model: learning from them read joint 3's slope as 1 instead of 23 N m s^2/rad.
-            cap.update(x, [v / n for v in self._tau_sum])
+        # The reference's path acceleration: the loops hold the tool within hundredths of a millimetre of it, and
+        # unlike the joints' measured rates it does not carry their coordination transients (a fit on the measured
+        # one read joint 1's slope on slide.toml as 31 instead of 50 N m s^2/rad; on the reference it is 49.9).
+        sd = self.state.sd
+        x = (sd - self._sd_sampled) / (n * self.h)
+        self._sd_sampled = sd
+        est = self.margins
+        est.update(x, [v / n for v in self._tau_sum])
         self._count = 0
         self._tau_sum = [0.0, 0.0, 0.0]
-        self._saturated_seen = False
-        interval = cap.interval()
-        if interval is None:
-            return
-        a_lo, a_hi = interval
-        # Rates fall at once and recover by at most RECOVER a period, so one optimistic sample cannot raise them.
-        up = min(max(a_hi, A_FLOOR), A_CAP, self._up * RECOVER)
-        down = min(max(-a_lo, A_FLOOR), A_CAP, self._down * RECOVER)
-        if self.state.sd < 0.0:  # moving backward: speeding up is sdd < 0, braking sdd > 0
-            up = min(up, BRAKE_CAP)
-        else:
-            down = min(down, BRAKE_CAP)
-        self._up, self._down = up, down
-        self._hold_edge(cap)
-        self.set_rates(KAPPA_RATE * down, up, KAPPA_BRAKE * down, KAPPA_BRAKE * up)
+        self._measure_drift(est.r)
+        self._plan(est)
 
-    def _hold_edge(self, cap: Capability) -> None:
-        """Move the end ahead to where the drift of r_i along s would bring a joint within HOLD_MARGIN of a
-        bound (the arm could no longer be held there)."""
+    def _measure_drift(self, r: list[float] | None) -> None:
+        """d r_i / ds by least squares of r_i on s over the last DRIFT_DS of path (None until the samples spread
+        over DRIFT_SPREAD)."""
+        if r is None:
+            return
         s = self.state.s
-        r = list(cap.r)
-        self._learned += 1
-        if self._learned * BLOCK < SETTLE:
-            return
-        if self._anchor is None:
-            self._anchor = (s, r)
-            return
-        s_a, r_a = self._anchor
-        ds = s - s_a
-        if abs(ds) >= HOLD_DS:
-            self._slope = [(r[i] - r_a[i]) / ds for i in range(3)]
-            self._anchor = (s, r)
-            self._heading = 1.0 if ds > 0.0 else -1.0
-        d = self._heading
-        if d == 0.0:
-            return
-        reach = math.inf
-        why = ""
+        f = math.exp(-abs(s - self._s_last) / DRIFT_DS)
+        self._s_last = s
+        self._dw = f * self._dw + 1.0
+        self._ds = f * self._ds + s
+        self._dss = f * self._dss + s * s
         for i in range(3):
-            lo, hi = cap.tau_min[i], cap.tau_max[i]
-            if min(hi - r[i], r[i] - lo) > HOLD_WATCH * (hi - lo):
-                continue
-            room = HOLD_MARGIN * (hi - lo)
-            g = self._slope[i] * d  # drift of r_i per unit of path in the direction of motion
-            if g > 0.0:
-                x = (hi - room - r[i]) / g
-            elif g < 0.0:
-                x = (r[i] - lo - room) / -g
-            else:
-                continue
-            if x < reach:
-                reach, why = x, f"joint {i + 1} could not hold the arm beyond it (effort near its bound)"
-        lo_edge, hi_edge = self._kin
-        self._lo_end, self._edge_lo = self._base_lo, lo_edge
-        self._hi_end, self._edge_hi = self._base_hi, hi_edge
-        if not math.isfinite(reach):
+            self._dr[i] = f * self._dr[i] + r[i]
+            self._dsr[i] = f * self._dsr[i] + s * r[i]
+        w = self._dw
+        mean_s = self._ds / w
+        var = self._dss / w - mean_s * mean_s
+        if var >= DRIFT_SPREAD * DRIFT_SPREAD:
+            self._drift = [(self._dsr[i] / w - mean_s * self._dr[i] / w) / var for i in range(3)]
+
+    def _plan(self, est: Margins) -> None:
+        """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
+        a, a_rate = self.a_brake, self.a_rate
+        self._lo_end, self._edge_lo = self._base_lo, self._kin[0]
+        self._hi_end, self._edge_hi = self._base_hi, self._kin[1]
+        sd = self.state.sd
+        if est.m is None or est.r is None or abs(sd) < V_PLAN * self.s_bar:
+            self.set_rates(a_rate, a_rate, a, a)
             return
-        end = s + d * max(reach, 0.0)
-        # Re-estimated at every anchor: a pessimistic early guess does not keep the path from a reachable target.
-        if d > 0.0 and end < self._base_hi:
-            self._hi_end, self._edge_hi = end, Edge(end, why)
-        elif d < 0.0 and end > self._base_lo:
-            self._lo_end, self._edge_lo = end, Edge(end, why)
+        d = 1.0 if sd > 0.0 else -1.0
+        s = self.state.s
+        base = self._base_hi if d > 0.0 else self._base_lo
+        reach = d * (base - s) if math.isfinite(base) else math.inf
+        if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back
+            self.set_rates(a_rate, a_rate, a, a)
+            return
+        end_x, why = reach, ""
+        lines = []  # per joint (i, D_i(0), dD_i/dx)
+        for i in range(3):
+            lo, hi = self.tau_min[i], self.tau_max[i]
+            span = hi - lo
+            keep = RESERVE * span
+            r, m = est.r[i], est.m[i]
+            if self._drift is not None:
+                g = d * self._drift[i]  # the drift of r_i per unit path ahead
+            else:  # not measured yet: the worst it may be, the room on the braking side gone in X_PRIOR
+                g = (hi - keep - r if -d * m > 0.0 else -(r - lo - keep)) / X_PRIOR
+            # Holding: r_i must stay inside the bounds less the reserve.
+            if g > 0.0:
+                end_hold = (hi - keep - r) / g
+            elif g < 0.0:
+                end_hold = (r - lo - keep) / -g
+            else:
+                end_hold = math.inf
+            if end_hold < end_x:
+                end_x, why = max(end_hold, 0.0), f"joint {i + 1} could not hold the arm beyond it"
+            if abs(m) < M_MIN * span:
+                continue
+            # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.
+            if -d * m > 0.0:
+                room, shrink = hi - keep - r, g
+            else:
+                room, shrink = r - lo - keep, -g
+            lines.append((i, room / abs(m), shrink / abs(m)))
+        for i, b0, slope in lines:
+            if slope > 0.0:
+                x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
+                if x_min < end_x:
+                    end_x, why = max(x_min, 0.0), f"joint {i + 1} could not brake the arm beyond it"
+        d0 = min((b0 for _, b0, _ in lines), default=math.inf)
+        d1 = min((b0 - slope * end_x for _, b0, slope in lines), default=math.inf) if math.isfinite(end_x) else d0
+        brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
+        if end_x < reach:
+            end = s + d * end_x
+            if d > 0.0:
+                self._hi_end, self._edge_hi = end, Edge(end, why)
+            else:
+                self._lo_end, self._edge_lo = end, Edge(end, why)
+        # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
+        # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
+        # estimate instead carried a released Move on into the configurations joint 1 cannot hold.
+        if d > 0.0:
+            self.set_rates(a_rate, a_rate, brake, a)
+        else:
+            self.set_rates(a_rate, a_rate, a, brake)
 
     def step(
         self, alpha: float, q: Triple, qd: Triple, saturated: Sequence[bool], tau: Triple = (0.0, 0.0, 0.0)
     ) -> tuple[float, float, int]:
+        if self.margins.r is None:
+            # The effort applied over the path's first step is the holding effort the PIDs' integrators start
+            # from (the FMU reports none before a first step): the rest the fit starts at.
+            if self._started:
+                self.margins.start(tau)
+            self._started = True
+            return super().step(alpha, q, qd, saturated, tau)
         t = self._tau_sum
         t[0] += tau[0]
         t[1] += tau[1]
         t[2] += tau[2]
         self._count += 1
-        if saturated[0] or saturated[1] or saturated[2]:
-            self._saturated_seen = True
         if self._count == self._period:
-            self._learn(q, qd)
+            self._learn(qd)
         return super().step(alpha, q, qd, saturated, tau)

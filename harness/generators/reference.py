@@ -1,12 +1,14 @@
-"""A plain, slow version of the default rule (:class:`harness.generators.edge_aware.EdgeAware`), written to be read
+"""A plain, slow version of the default rule (:class:`harness.generators.adaptive.Adaptive`), written to be read
 against its specification, not to be fast: every step runs the whole rule, with no precomputed thresholds, no
-shortcut for the common unsaturated step and no shared helpers.  tests/test_generators.py holds the fast rule to
-it bit for bit.
+shortcut for the common unsaturated step and none of the fast classes' code.  tests/test_generators.py holds the
+fast rule to it bit for bit (the arithmetic is written in the same order, so the floats agree exactly).
 
-One step, in the order of the repaired rule's docstring (harness/generators/repaired.py), with the ends of the
-range moved in to the kinematic edges (harness/generators/edges.py):
+One step, in the order of the rules' docstrings (harness/generators/repaired.py, edge_aware.py, adaptive.py):
 
-1. sd_req = alpha s_bar inside the braking envelope sqrt(2 a_brake d) (and d / h) of both ends;
+0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
+   sample (the reference's path acceleration over it, the mean applied effort) updates the slopes m_i and the
+   efforts r_i, then the drift d r_i / ds, then the plan: the end ahead and the deceleration toward it;
+1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most a_rate h from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
 4. every saturated joint that parameterizes the path and is slower than 2 s_bar bids sd_i (eq. 7): the slowest
@@ -21,15 +23,15 @@ import math
 from collections.abc import Sequence
 
 from ..primitives import NotParameterizableError, OffPathError, Primitive
-from .edge_aware import EdgeAware
+from . import adaptive as spec
 from .edges import kinematic_edges
 from .repaired import A_BRAKE, A_RATE
 
 Triple = tuple[float, float, float]
 
 
-class PlainEdgeAware:
-    """The edge-aware rule, plainly (module docstring); the same constructor and step as the fast class."""
+class PlainAdaptive:
+    """The adaptive rule, plainly (module docstring); the same constructor and step as the fast class."""
 
     def __init__(
         self,
@@ -37,34 +39,152 @@ class PlainEdgeAware:
         s_bar: float,
         h: float,
         s_range: tuple[float, float] = (-math.inf, math.inf),
-        a_brake: float = A_BRAKE,
-        a_rate: float = A_RATE,
+        tau_min: Triple = (-1000.0, -3600.0, -412.0),
+        tau_max: Triple = (1000.0, 3600.0, 412.0),
     ) -> None:
         self.primitive, self.s_bar, self.h = primitive, s_bar, h
-        self.a_brake, self.a_rate = a_brake, a_rate
+        self.tau_min, self.tau_max = tau_min, tau_max
         lower, upper = kinematic_edges(primitive, s_range)
-        self.lo_end = lower.s if lower else s_range[0]
-        self.hi_end = upper.s if upper else s_range[1]
+        self.base_lo = lower.s if lower else s_range[0]
+        self.base_hi = upper.s if upper else s_range[1]
+        self.lo_end, self.hi_end = self.base_lo, self.base_hi
+        self.brake_up = self.brake_down = A_BRAKE  # toward the upper / the lower end
         self.s = 0.0
         self.sd = 0.0
         self.last_qd: Triple = (0.0, 0.0, 0.0)
+        # the estimator
+        self.period = max(1, round(spec.BLOCK / h))
+        self.forget = math.exp(-(self.period * h) / spec.T_SLOPE)
+        self.smooth = 1.0 - math.exp(-(self.period * h) / spec.T_EFFORT)
+        self.started = False
+        self.count = 0
+        self.tau_sum = [0.0, 0.0, 0.0]
+        self.sd_sampled = 0.0
+        self.w = self.wx = self.wxx = 0.0
+        self.wy = [0.0, 0.0, 0.0]
+        self.wxy = [0.0, 0.0, 0.0]
+        self.m: list[float] | None = None
+        self.r: list[float] | None = None
+        self.x_last = 0.0
+        self.quiet = 0
+        self.dw = self.ds = self.dss = 0.0
+        self.dr = [0.0, 0.0, 0.0]
+        self.dsr = [0.0, 0.0, 0.0]
+        self.s_last = 0.0
+        self.drift: list[float] | None = None
 
+    # -- 0. the estimator and the plan ----------------------------------------------------------------------------
+    def sample(self) -> None:
+        n = self.count
+        x = (self.sd - self.sd_sampled) / (n * self.h)
+        self.sd_sampled = self.sd
+        y = [v / n for v in self.tau_sum]
+        self.count = 0
+        self.tau_sum = [0.0, 0.0, 0.0]
+        m = self.m or (0.0, 0.0, 0.0)
+        assert self.r is not None
+        self.r = [self.r[i] + self.smooth * ((y[i] - m[i] * x) - self.r[i]) for i in range(3)]
+        if abs(x - self.x_last) > spec.X_STEP:
+            self.quiet = spec.SETTLE_SAMPLES
+        self.x_last = x
+        if self.quiet > 0:
+            self.quiet -= 1
+        else:
+            f = self.forget
+            self.w = f * self.w + 1.0
+            self.wx = f * self.wx + x
+            self.wxx = f * self.wxx + x * x
+            self.wy = [f * self.wy[i] + y[i] for i in range(3)]
+            self.wxy = [f * self.wxy[i] + x * y[i] for i in range(3)]
+            mean_x = self.wx / self.w
+            var = self.wxx / self.w - mean_x * mean_x
+            if var >= spec.VAR_MIN:
+                self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
+        # the drift of r_i along s
+        f = math.exp(-abs(self.s - self.s_last) / spec.DRIFT_DS)
+        self.s_last = self.s
+        self.dw = f * self.dw + 1.0
+        self.ds = f * self.ds + self.s
+        self.dss = f * self.dss + self.s * self.s
+        self.dr = [f * self.dr[i] + self.r[i] for i in range(3)]
+        self.dsr = [f * self.dsr[i] + self.s * self.r[i] for i in range(3)]
+        mean_s = self.ds / self.dw
+        var = self.dss / self.dw - mean_s * mean_s
+        if var >= spec.DRIFT_SPREAD * spec.DRIFT_SPREAD:
+            self.drift = [(self.dsr[i] / self.dw - mean_s * self.dr[i] / self.dw) / var for i in range(3)]
+        self.plan()
+
+    def plan(self) -> None:
+        self.lo_end, self.hi_end = self.base_lo, self.base_hi
+        self.brake_up = self.brake_down = A_BRAKE
+        if self.m is None or self.r is None or abs(self.sd) < spec.V_PLAN * self.s_bar:
+            return
+        d = 1.0 if self.sd > 0.0 else -1.0
+        base = self.base_hi if d > 0.0 else self.base_lo
+        reach = d * (base - self.s) if math.isfinite(base) else math.inf
+        if reach <= 0.0:
+            return
+        end_x = reach
+        braking = []  # per joint: the deceleration it allows here, and how fast that falls per unit path ahead
+        for i in range(3):
+            lo, hi = self.tau_min[i], self.tau_max[i]
+            keep = spec.RESERVE * (hi - lo)
+            r, m = self.r[i], self.m[i]
+            toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
+            if self.drift is not None:
+                g = d * self.drift[i]
+            else:
+                g = (hi - keep - r if toward_hi else -(r - lo - keep)) / spec.X_PRIOR
+            if g > 0.0:
+                end_x = min(end_x, max((hi - keep - r) / g, 0.0))
+            elif g < 0.0:
+                end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
+            if abs(m) < spec.M_MIN * (hi - lo):
+                continue
+            room, shrink = (hi - keep - r, g) if toward_hi else (r - lo - keep, -g)
+            braking.append((room / abs(m), shrink / abs(m)))
+        for b0, slope in braking:
+            if slope > 0.0:
+                end_x = min(end_x, max((b0 - spec.D_MIN) / slope, 0.0))
+        d0 = min([b0 for b0, _ in braking] + [math.inf])
+        d1 = min([b0 - slope * end_x for b0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
+        brake = min(A_BRAKE, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
+        if end_x < reach:
+            if d > 0.0:
+                self.hi_end = self.s + d * end_x
+            else:
+                self.lo_end = self.s + d * end_x
+        if d > 0.0:
+            self.brake_up = brake
+        else:
+            self.brake_down = brake
+
+    # -- steps 1-6 ------------------------------------------------------------------------------------------------
     def step(
         self, alpha: float, q: Triple, qd: Triple, saturated: Sequence[bool], tau: Triple = (0.0, 0.0, 0.0)
     ) -> tuple[float, float, int]:
+        if self.r is None:
+            if self.started:
+                self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in tau], list(tau)
+            self.started = True
+        else:
+            self.tau_sum = [self.tau_sum[i] + tau[i] for i in range(3)]
+            self.count += 1
+            if self.count == self.period:
+                self.sample()
         h, s, sd_last = self.h, self.s, self.sd
         # 1. the request inside the braking envelopes of both ends
         sd_req = alpha * self.s_bar
         if math.isfinite(self.hi_end):
             d = self.hi_end - s
-            brake = min(math.sqrt(2.0 * self.a_brake * abs(d)), abs(d) / h)
+            brake = min(math.sqrt(2.0 * self.brake_up * abs(d)), abs(d) / h)
             sd_req = min(sd_req, math.copysign(brake, d))
         if math.isfinite(self.lo_end):
             d = s - self.lo_end
-            brake = min(math.sqrt(2.0 * self.a_brake * abs(d)), abs(d) / h)
+            brake = min(math.sqrt(2.0 * self.brake_down * abs(d)), abs(d) / h)
             sd_req = max(sd_req, -math.copysign(brake, d))
         # 2. bumpless: at most a_rate h from the last speed
-        sd_cmd = min(max(sd_req, sd_last - self.a_rate * h), sd_last + self.a_rate * h)
+        sd_cmd = min(max(sd_req, sd_last - A_RATE * h), sd_last + A_RATE * h)
         # 3. the direction of motion
         lead = sd_req if sd_req != 0.0 else sd_last
         direction = 0.0 if lead == 0.0 else math.copysign(1.0, lead)
@@ -78,7 +198,7 @@ class PlainEdgeAware:
             except (NotParameterizableError, OffPathError):
                 continue
             sd_i = slope * qd[i - 1]
-            if abs(sd_i) > EdgeAware.max_joint_speed * self.s_bar:
+            if abs(sd_i) > 2.0 * self.s_bar:
                 continue
             accel = (slope if qd[i - 1] != 0.0 else 0.0) * (qd[i - 1] - self.last_qd[i - 1]) / h
             bids.append((sd_i, accel, i, s_i))

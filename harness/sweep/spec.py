@@ -153,7 +153,7 @@ class SweepSpec:
             for j in range(self.samples):
                 rng = np.random.Generator(np.random.PCG64([self.seed or 0, j]))
                 drawn = {a.key: a.draw(rng) for a in random_axes}
-                for g, assignment in enumerate(grid):
+                for assignment in grid:
                     values = {**assignment, **drawn}
                     data = self._build(values, j)
                     if pose_axis is not None:
@@ -161,7 +161,9 @@ class SweepSpec:
                             from ..stability import LinearisedPlant
 
                             holding = LinearisedPlant()
-                        pose_rng = np.random.Generator(np.random.PCG64([self.seed or 0, j, 1, g]))
+                        # One stream per draw, not per grid assignment: grid cases with the same parameters (e.g. a
+                        # generator axis) start from the same pose and compare like with like.
+                        pose_rng = np.random.Generator(np.random.PCG64([self.seed or 0, j, 1]))
                         q = self._draw_pose(pose_axis, data, pose_rng, holding, index)
                         data["start"] = {"q": list(q)}
                         values[pose_axis.key] = list(q)

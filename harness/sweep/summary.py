@@ -98,6 +98,7 @@ def write_summary(
     if reasons:
         lines += ["", "## Failures by kind", "", "| failure | cases |", "|---|---|"]
         lines += [f"| {k} | {v} |" for k, v in reasons.most_common()]
+    lines += _by_operator(ok)
     worst = sorted((r for r in rows if r["passed"] != "true" or r["status"] != "ok"), key=_badness)[:WORST]
     if not worst:
         worst = sorted(ok, key=_badness)[:WORST]
@@ -121,6 +122,36 @@ def write_summary(
     text = "\n".join(lines)
     (folder / "summary.md").write_text(text, encoding="utf-8")
     return text
+
+
+def _by_operator(ok: Sequence[Mapping[str, str]]) -> list[str]:
+    """Per operator family (all cases when the sweep has no such axis): the time to target over the time-optimal
+    bound, how closely the path followed the stick, and how far it went after the last release."""
+    if not ok or "follow_rms" not in ok[0]:
+        return []
+    groups: dict[str, list[Mapping[str, str]]] = {}
+    for r in ok:
+        groups.setdefault(r.get("operator.family", '"all"').strip('"'), []).append(r)
+    out = [
+        "", "## The operator and the time-optimal bound", "",
+        "Time ratio: time to target over the time-optimal traversal of the same path (harness/optimal.py), over "
+        "the cases that reached their target; follow: RMS of sd - alpha s_bar; stop: path distance after the last "
+        "release (medians).", "",
+        "| operator | cases | with a bound | time ratio: median | worst | follow RMS | stop distance |",
+        "|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for name, rs in sorted(groups.items()):
+        ratio = np.array([finite(r.get("time_ratio", "nan")) for r in rs])
+        ratio = ratio[np.isfinite(ratio)]
+        follow = np.array([finite(r["follow_rms"]) for r in rs])
+        stop = np.array([finite(r["stop_distance"]) for r in rs])
+        med = f"{np.median(ratio):.2f}" if len(ratio) else "-"
+        top = f"{np.max(ratio):.2f}" if len(ratio) else "-"
+        out.append(
+            f"| {name} | {len(rs)} | {len(ratio)} | {med} | {top} | {np.nanmedian(follow):.4f} | "
+            f"{np.nanmedian(stop):.4f} |"
+        )
+    return out
 
 
 def _reason(message: str) -> str:

@@ -32,9 +32,18 @@ class CaseTimeoutError(Exception):
     """Raised in a case's thread when it runs over its time limit."""
 
 
+BOUND_COLUMNS = ("optimal_time", "time_ratio")
+"""The time-optimal bound of a case with a target (harness.optimal; NaN without one, or without toppra) and the
+case's time to target over it."""
+
+
 def columns(axis_keys: tuple[str, ...]) -> list[str]:
-    """The columns of results.csv: case, status, passed, message, each axis, the start joints, the metrics."""
-    return ["case", "status", "passed", "message", *axis_keys, "q_start1", "q_start2", "q_start3", *METRICS]
+    """The columns of results.csv: case, status, passed, message, each axis, the start joints, the metrics, the
+    time-optimal bound."""
+    return [
+        "case", "status", "passed", "message", *axis_keys, "q_start1", "q_start2", "q_start3", *METRICS,
+        *BOUND_COLUMNS,
+    ]  # fmt: skip
 
 
 def _one_line(text: str) -> str:
@@ -102,6 +111,7 @@ class CaseRunner:
 
                     self._holding = LinearisedPlant()
                 verdict = judge(rec, scenario, holding=self._holding)
+                bound = self._bound(scenario) if verdict.target_reached else math.nan
                 if keep_dir is not None:
                     rec.write_csv(Path(keep_dir) / f"{case.name}.csv")
                 q0 = scenario.start_joints()
@@ -121,7 +131,19 @@ class CaseRunner:
         row.update({k: as_json(v) for k, v in case.axes.items()})
         row.update({"q_start1": q0[0], "q_start2": q0[1], "q_start3": q0[2]})
         row.update(verdict.metrics())
+        row.update({"optimal_time": bound, "time_ratio": verdict.time_to_target / bound})
         return row
+
+    def _bound(self, scenario: Any) -> float:
+        """The time-optimal traversal's time to the case's target (NaN without toppra or without a bound)."""
+        try:
+            from ..optimal import ToppraMissingError, optimal_traversal
+        except ImportError:
+            return math.nan
+        try:
+            return optimal_traversal(scenario, linearizer=self._holding).time
+        except ToppraMissingError:
+            return math.nan
 
     def _drop_plant(self) -> None:
         """After a failure the instance may be in any state: the next case gets a new one."""
