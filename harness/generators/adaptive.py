@@ -43,7 +43,7 @@ from collections.abc import Sequence
 
 from ..primitives import Primitive
 from .base import Edge, Triple
-from .edge_aware import EdgeAware
+from .edge_aware import AT_EDGE, EdgeAware
 
 BLOCK = 1e-3
 """The estimator's sampling period (s): one sample per millisecond, a rate a real controller runs at."""
@@ -73,6 +73,8 @@ DRIFT_SPREAD = 6e-3
 """Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted."""
 X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
+_HOLD, _BRAKE = "hold", "brake"
+"""Why the plan ends the path where it does: a joint could not hold the arm, or not brake it, beyond."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
 not limit the braking."""
@@ -80,7 +82,7 @@ not limit the braking."""
 
 class Margins:
     """Per joint the slope m_i and the effort r_i of tau_i = m_i sdd + r_i along the path (module docstring),
-    from one sample per period: the path acceleration x over the period and the mean applied efforts y."""
+    from one sample per period: the path acceleration x over the period and the applied efforts y."""
 
     def __init__(self, period: float) -> None:
         self.forget = math.exp(-period / T_SLOPE)
@@ -145,9 +147,8 @@ class Adaptive(EdgeAware):
         self.tau_min, self.tau_max = tau_min, tau_max
         self._period = max(1, round(BLOCK / h))
         self.margins = Margins(self._period * h)
-        self._count = 0
-        self._started = False
-        self._tau_sum = [0.0, 0.0, 0.0]
+        self._count = self._period  # steps to the next sample
+        self._started = self._learning = False
         self._sd_sampled = 0.0
         # Moments of the drift fit: weight, s, s^2, r_i, s r_i (decaying with the distance travelled).
         self._dw = self._ds = self._dss = 0.0
@@ -155,10 +156,13 @@ class Adaptive(EdgeAware):
         self._dsr = [0.0, 0.0, 0.0]
         self._s_last = 0.0
         self._drift: list[float] | None = None
+        self._planned: tuple[float, tuple[str, int]] | None = None
 
-    def _learn(self, qd: Triple) -> None:
-        """Once per BLOCK: a sample for the estimator, and the braking plan it allows."""
-        n = self._count
+    def _learn(self, tau: Triple) -> None:
+        """Once per BLOCK: a sample for the estimator (the path acceleration over the period and the effort applied
+        over its last step: the efforts change slowly but in the loops' settling, which the fit skips), and the
+        braking plan it allows."""
+        n = self._period
         # The reference's path acceleration: the loops hold the tool within hundredths of a millimetre of it, and
         # unlike the joints' measured rates it does not carry their coordination transients (a fit on the measured
         # one read joint 1's slope on slide.toml as 31 instead of 50 N m s^2/rad; on the reference it is 49.9).
@@ -166,9 +170,8 @@ class Adaptive(EdgeAware):
         x = (sd - self._sd_sampled) / (n * self.h)
         self._sd_sampled = sd
         est = self.margins
-        est.update(x, [v / n for v in self._tau_sum])
-        self._count = 0
-        self._tau_sum = [0.0, 0.0, 0.0]
+        est.update(x, tau)
+        self._count = n
         self._measure_drift(est.r)
         self._plan(est)
 
@@ -195,10 +198,11 @@ class Adaptive(EdgeAware):
     def _plan(self, est: Margins) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
-        self._lo_end, self._edge_lo = self._base_lo, self._kin[0]
-        self._hi_end, self._edge_hi = self._base_hi, self._kin[1]
+        self._lo_end, self._hi_end = self._base_lo, self._base_hi
+        self._planned = None
         sd = self.state.sd
-        if est.m is None or est.r is None or abs(sd) < V_PLAN * self.s_bar:
+        m_fit, r_fit, drift = est.m, est.r, self._drift
+        if m_fit is None or r_fit is None or abs(sd) < V_PLAN * self.s_bar:
             self.set_rates(a_rate, a_rate, a, a)
             return
         d = 1.0 if sd > 0.0 else -1.0
@@ -208,15 +212,15 @@ class Adaptive(EdgeAware):
         if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back
             self.set_rates(a_rate, a_rate, a, a)
             return
-        end_x, why = reach, ""
+        end_x, why = reach, (0, 0)
         lines = []  # per joint (i, D_i(0), dD_i/dx)
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             span = hi - lo
             keep = RESERVE * span
-            r, m = est.r[i], est.m[i]
-            if self._drift is not None:
-                g = d * self._drift[i]  # the drift of r_i per unit path ahead
+            r, m = r_fit[i], m_fit[i]
+            if drift is not None:
+                g = d * drift[i]  # the drift of r_i per unit path ahead
             else:  # not measured yet: the worst it may be, the room on the braking side gone in X_PRIOR
                 g = (hi - keep - r if -d * m > 0.0 else -(r - lo - keep)) / X_PRIOR
             # Holding: r_i must stay inside the bounds less the reserve.
@@ -227,7 +231,7 @@ class Adaptive(EdgeAware):
             else:
                 end_hold = math.inf
             if end_hold < end_x:
-                end_x, why = max(end_hold, 0.0), f"joint {i + 1} could not hold the arm beyond it"
+                end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
                 continue
             # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.
@@ -240,39 +244,59 @@ class Adaptive(EdgeAware):
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
                 if x_min < end_x:
-                    end_x, why = max(x_min, 0.0), f"joint {i + 1} could not brake the arm beyond it"
-        d0 = min((b0 for _, b0, _ in lines), default=math.inf)
-        d1 = min((b0 - slope * end_x for _, b0, slope in lines), default=math.inf) if math.isfinite(end_x) else d0
+                    end_x, why = max(x_min, 0.0), (_BRAKE, i)
+        d0 = d1 = math.inf
+        for _, b0, slope in lines:
+            if b0 < d0:
+                d0 = b0
+            b1 = b0 - slope * end_x
+            if b1 < d1:
+                d1 = b1
+        if not math.isfinite(end_x):
+            d1 = d0
         brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
         if end_x < reach:
             end = s + d * end_x
             if d > 0.0:
-                self._hi_end, self._edge_hi = end, Edge(end, why)
+                self._hi_end = end
             else:
-                self._lo_end, self._edge_lo = end, Edge(end, why)
+                self._lo_end = end
+            self._planned = (end, why)
         # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
         # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
-        # estimate instead carried a released Move on into the configurations joint 1 cannot hold.
+        # estimate instead carried a released Move on into the configurations joint 1 could not hold.
         if d > 0.0:
             self.set_rates(a_rate, a_rate, brake, a)
         else:
             self.set_rates(a_rate, a_rate, a, brake)
 
+    @property
+    def edge(self) -> Edge | None:
+        kinematic = super().edge
+        if kinematic is not None or self._planned is None:
+            return kinematic
+        end, (kind, i) = self._planned
+        if abs(self.state.s - end) > AT_EDGE:
+            return None
+        return Edge(end, f"joint {i + 1} could not {kind} the arm beyond it (its effort near its bound)")
+
     def step(
         self, alpha: float, q: Triple, qd: Triple, saturated: Sequence[bool], tau: Triple = (0.0, 0.0, 0.0)
     ) -> tuple[float, float, int]:
-        if self.margins.r is None:
+        # Every communication step (the co-simulation's hot path): a countdown, and the rule's own step called
+        # unbound (super() would build a proxy object per call).
+        if self._learning:
+            self._count -= 1
+            if self._count == 0:
+                self._learn(tau)
+        elif self._started:
             # The effort applied over the path's first step is the holding effort the PIDs' integrators start
             # from (the FMU reports none before a first step): the rest the fit starts at.
-            if self._started:
-                self.margins.start(tau)
+            self.margins.start(tau)
+            self._learning = True
+        else:
             self._started = True
-            return super().step(alpha, q, qd, saturated, tau)
-        t = self._tau_sum
-        t[0] += tau[0]
-        t[1] += tau[1]
-        t[2] += tau[2]
-        self._count += 1
-        if self._count == self._period:
-            self._learn(qd)
-        return super().step(alpha, q, qd, saturated, tau)
+        return _edge_step(self, alpha, q, qd, saturated, tau)
+
+
+_edge_step = EdgeAware.step

@@ -25,7 +25,7 @@ from .base import Edge
 from .edges import kinematic_edges
 from .repaired import A_BRAKE, A_RATE, Repaired
 
-_AT_EDGE = 1e-3
+AT_EDGE = 1e-3
 """How close (m or rad of s) the path must be to an edge for the run to count as stopped there."""
 
 
@@ -64,6 +64,6 @@ class EdgeAware(Repaired):
     def edge(self) -> Edge | None:
         s = self.state.s
         for e, end in ((self._edge_hi, self.s_max), (self._edge_lo, self.s_min)):
-            if e is not None and abs(s - e.s) <= _AT_EDGE and abs(e.s) < abs(end):
+            if e is not None and abs(s - e.s) <= AT_EDGE and abs(e.s) < abs(end):
                 return e
         return None

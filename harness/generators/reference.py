@@ -6,8 +6,8 @@ fast rule to it bit for bit (the arithmetic is written in the same order, so the
 One step, in the order of the rules' docstrings (harness/generators/repaired.py, edge_aware.py, adaptive.py):
 
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
-   sample (the reference's path acceleration over it, the mean applied effort) updates the slopes m_i and the
-   efforts r_i, then the drift d r_i / ds, then the plan: the end ahead and the deceleration toward it;
+   sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
+   m_i and the efforts r_i, then the drift d r_i / ds, then the plan: the end ahead and the deceleration toward it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most a_rate h from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -58,7 +58,6 @@ class PlainAdaptive:
         self.smooth = 1.0 - math.exp(-(self.period * h) / spec.T_EFFORT)
         self.started = False
         self.count = 0
-        self.tau_sum = [0.0, 0.0, 0.0]
         self.sd_sampled = 0.0
         self.w = self.wx = self.wxx = 0.0
         self.wy = [0.0, 0.0, 0.0]
@@ -74,13 +73,9 @@ class PlainAdaptive:
         self.drift: list[float] | None = None
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
-    def sample(self) -> None:
-        n = self.count
-        x = (self.sd - self.sd_sampled) / (n * self.h)
+    def sample(self, y: Triple) -> None:
+        x = (self.sd - self.sd_sampled) / (self.period * self.h)
         self.sd_sampled = self.sd
-        y = [v / n for v in self.tau_sum]
-        self.count = 0
-        self.tau_sum = [0.0, 0.0, 0.0]
         m = self.m or (0.0, 0.0, 0.0)
         assert self.r is not None
         self.r = [self.r[i] + self.smooth * ((y[i] - m[i] * x) - self.r[i]) for i in range(3)]
@@ -168,10 +163,10 @@ class PlainAdaptive:
                 self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in tau], list(tau)
             self.started = True
         else:
-            self.tau_sum = [self.tau_sum[i] + tau[i] for i in range(3)]
             self.count += 1
             if self.count == self.period:
-                self.sample()
+                self.count = 0
+                self.sample(tau)
         h, s, sd_last = self.h, self.s, self.sd
         # 1. the request inside the braking envelopes of both ends
         sd_req = alpha * self.s_bar

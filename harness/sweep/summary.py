@@ -124,20 +124,27 @@ def write_summary(
     return text
 
 
+_GROUPS = ("generator", "operator.family")
+"""The axes the operator table is split by, where the sweep has them."""
+
+
 def _by_operator(ok: Sequence[Mapping[str, str]]) -> list[str]:
-    """Per operator family (all cases when the sweep has no such axis): the time to target over the time-optimal
-    bound, how closely the path followed the stick, and how far it went after the last release."""
+    """Per generator and operator family (where the sweep has those axes; else all cases): the time to target over
+    the time-optimal bound, how closely the path followed the stick, and how far it went after the last release."""
     if not ok or "follow_rms" not in ok[0]:
         return []
+    keys = [k for k in _GROUPS if k in ok[0]]
     groups: dict[str, list[Mapping[str, str]]] = {}
     for r in ok:
-        groups.setdefault(r.get("operator.family", '"all"').strip('"'), []).append(r)
+        name = " / ".join(r[k].strip('"') for k in keys) if keys else "all"
+        groups.setdefault(name, []).append(r)
     out = [
         "", "## The operator and the time-optimal bound", "",
         "Time ratio: time to target over the time-optimal traversal of the same path (harness/optimal.py), over "
         "the cases that reached their target; follow: RMS of sd - alpha s_bar; stop: path distance after the last "
         "release (medians).", "",
-        "| operator | cases | with a bound | time ratio: median | worst | follow RMS | stop distance |",
+        f"| {' / '.join(keys) or 'cases'} | cases | with a bound | time ratio: median | worst | follow RMS | "
+        "stop distance |",
         "|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for name, rs in sorted(groups.items()):
