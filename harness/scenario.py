@@ -13,7 +13,7 @@ parameters and start position from the FMU's model description.  The schema, wit
     description = "free text"     # optional
     duration = 5.0                # s, > 0
     step = 1e-3                   # communication step, s; duration must be a whole number of steps
-    generator = "edge"            # "nominal", "paper" (eqs. 6-10 as printed), "repaired", "edge" or "adaptive"
+    generator = "adaptive"        # "nominal", "paper" (eqs. 6-10 as printed), "repaired", "edge" or "adaptive"
 
     [start]                       # optional, at most one key; default: the FMU's q_start
     q = [0.6, 0.9, 0.97]          # joint positions (rad, m, rad) ...

@@ -4,11 +4,10 @@ into the path parameter s and its rate sd once per communication step.  One clas
 * :class:`Nominal` (Fig. 6): sd = alpha s_bar, blind to the actuators;
 * :class:`Paper` (eqs. 6-10 as printed): the saturated joint sets the path; kept to show its failures;
 * :class:`Repaired`: eqs. 6-10 made safe both ways, with fixed path accelerations (slow, blind to the edges);
-* :class:`EdgeAware` (the default): the repaired rule with the path stopped at the kinematic edges of the
+* :class:`EdgeAware`: the repaired rule with the path stopped at the kinematic edges of the
   workspace (the joint ranges of Table 3), reported where it stops;
-* :class:`Adaptive` (experimental): the edge-aware rule with the path accelerations learned online from the
-  effort margins, and the path stopped where the arm could no longer be held; faster, not yet safe on every
-  shipped scenario (docs/trajectory_generation.md).
+* :class:`Adaptive` (the default): the edge-aware rule braking within the effort margins it learns online, so it
+  stops before a joint runs out of room to brake or hold the arm.
 
 :data:`GENERATORS` (the rule names) and :data:`RULES` are derived from the classes.
 """

@@ -1,4 +1,4 @@
-"""The edge-aware rule (the default): the repaired rule, stopped at the kinematic edges of the workspace.
+"""The edge-aware rule: the repaired rule, stopped at the kinematic edges of the workspace.
 
 Today's repaired rule brakes only toward a target; where the path leaves the joint ranges of Table 3 before it
 gets there, it drives the arm into the end stops (Move -0.1 m from q = (1.0, 0.75, 0.5708), where q2 reaches its
@@ -33,7 +33,7 @@ class EdgeAware(Repaired):
     """The repaired rule with the ends of its range moved in to the kinematic edges (module docstring)."""
 
     name = "edge"
-    summary = "the default: the repaired rule, stopped at the edges of the joint ranges"
+    summary = "the repaired rule, stopped at the edges of the joint ranges"
     max_joint_speed = 2.0
 
     def __init__(

@@ -1,9 +1,9 @@
 """The kinematic edges of a primitive's path: how far it can go either way before a joint would leave its
 Table 3 range (or the tool the workspace), found from the kinematics alone (eq. 4), no dynamics.
 
-The adaptive rule brakes to these ends as it brakes to a target, so the arm stops on the path short of the end
-stops instead of running into them (issue: Move -0.1 m from q = (1.0, 0.75, 0.5708), where q2 reaches its lower
-limit after -0.07 m, ran into the end stops at 2179 mm off the path under the repaired rule).
+The edge-aware and adaptive rules brake to these ends as they brake to a target, so the arm stops on the path
+short of the end stops instead of running into them (issue: Move -0.1 m from q = (1.0, 0.75, 0.5708), where q2
+reaches its lower limit after -0.07 m, ran into the end stops at 2179 mm off the path under the repaired rule).
 """
 
 from __future__ import annotations

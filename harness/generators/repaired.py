@@ -18,8 +18,8 @@ experiments behind each piece):
    (s = gamma_i*(q_i*), still eq. 8) and the envelope of step 1, which points back toward the end, returns it.
 
 Its constants (A_RATE = A_BRAKE = 2) were chosen to survive the abrupt scenarios; they make it 1.5-2.5 times
-slower than the time-optimal traversal, and it does not see the edges of the workspace.  The adaptive rule
-(the default) learns both rates online and stops at the edges.
+slower than the time-optimal traversal, and it does not see the edges of the workspace: the edge-aware rule stops
+at the joint ranges' edges, and the adaptive one (the default) also where the learned effort margins run out.
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ class Repaired(Rule):
         self.a_rate = a_rate
         self._last_qd: Triple = (0.0, 0.0, 0.0)
         # The rates the rule runs with: the largest change of sd per step down and up (step 2), and twice the
-        # braking deceleration toward the upper and the lower end (step 1).  Fixed here; the adaptive rule
-        # learns them (and moves the ends to the edges of the workspace) and calls set_rates.
+        # braking deceleration toward the upper and the lower end (step 1).  Fixed here; the edge-aware rule moves
+        # the ends to the workspace's edges, and the adaptive one plans the braking toward them (set_rates).
         self._hi_end, self._lo_end = self.s_max, self.s_min
         self.set_rates(a_rate, a_rate, a_brake, a_brake)
 

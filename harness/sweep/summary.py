@@ -148,17 +148,25 @@ def _by_operator(ok: Sequence[Mapping[str, str]]) -> list[str]:
         "|---|---|---|---|---|---|---|",
     ]  # fmt: skip
     for name, rs in sorted(groups.items()):
-        ratio = np.array([finite(r.get("time_ratio", "nan")) for r in rs])
-        ratio = ratio[np.isfinite(ratio)]
-        follow = np.array([finite(r["follow_rms"]) for r in rs])
-        stop = np.array([finite(r["stop_distance"]) for r in rs])
-        med = f"{np.median(ratio):.2f}" if len(ratio) else "-"
-        top = f"{np.max(ratio):.2f}" if len(ratio) else "-"
+        ratio = _finite([r.get("time_ratio", "nan") for r in rs])
+        follow = _finite([r["follow_rms"] for r in rs])
+        stop = _finite([r["stop_distance"] for r in rs])
         out.append(
-            f"| {name} | {len(rs)} | {len(ratio)} | {med} | {top} | {np.nanmedian(follow):.4f} | "
-            f"{np.nanmedian(stop):.4f} |"
+            f"| {name} | {len(rs)} | {len(ratio)} | {_fmt(np.median, ratio, 2)} | {_fmt(np.max, ratio, 2)} | "
+            f"{_fmt(np.median, follow, 4)} | {_fmt(np.median, stop, 4)} |"
         )
     return out
+
+
+def _finite(values: Sequence[str]) -> np.ndarray:
+    """The finite numbers among results-file fields."""
+    a = np.array([finite(v) for v in values], dtype=float)
+    return a[np.isfinite(a)]
+
+
+def _fmt(stat: Any, values: np.ndarray, digits: int) -> str:
+    """stat(values) to ``digits`` decimals, or "-" when there are none (a case with no target, no release)."""
+    return f"{stat(values):.{digits}f}" if len(values) else "-"
 
 
 def _reason(message: str) -> str:
