@@ -200,7 +200,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     planned = False
     for j, seg in enumerate(rec.segments):
         plain = PlainAdaptive(seg.primitive, scenario.joystick.s_bar[seg.mode], scenario.step, scenario.path_range(j),
-                              lo, hi)  # fmt: skip
+                              tau_min=lo, tau_max=hi)  # fmt: skip
         for k in range(seg.start, seg.stop):
             q = (rec["q1"][k], rec["q2"][k], rec["q3"][k])
             qd = (rec["qd1"][k], rec["qd2"][k], rec["qd3"][k])

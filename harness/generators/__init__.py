@@ -62,6 +62,8 @@ def make_generator(
     if rule not in RULES:
         raise ValueError(f"unknown generator {rule!r}; choose one of {', '.join(GENERATORS)}")
     cls = RULES[rule]
-    if cls.reads_bounds and tau_bounds is not None:
+    if cls.reads_bounds:
+        if tau_bounds is None:
+            raise ValueError(f"the {rule} generator needs the actuator bounds (tau_bounds)")
         options = {**options, "tau_min": tau_bounds[0], "tau_max": tau_bounds[1]}
     return cls(primitive, s_bar, h, s_range, **options)

@@ -128,7 +128,8 @@ class Margins:
 
 
 class Adaptive(EdgeAware):
-    """The adaptive rule (module docstring).  ``tau_min`` / ``tau_max``: the actuator bounds (Table 3)."""
+    """The adaptive rule (module docstring).  ``tau_min`` / ``tau_max``: the actuator bounds (Table 3, read from the
+    FMU by the master)."""
 
     name = "adaptive"
     reads_bounds = True
@@ -140,8 +141,9 @@ class Adaptive(EdgeAware):
         s_bar: float,
         h: float,
         s_range: tuple[float, float] = (-math.inf, math.inf),
-        tau_min: Triple = (-1000.0, -3600.0, -412.0),
-        tau_max: Triple = (1000.0, 3600.0, 412.0),
+        *,
+        tau_min: Triple,
+        tau_max: Triple,
     ) -> None:
         super().__init__(primitive, s_bar, h, s_range)
         self.tau_min, self.tau_max = tau_min, tau_max

@@ -39,8 +39,9 @@ class PlainAdaptive:
         s_bar: float,
         h: float,
         s_range: tuple[float, float] = (-math.inf, math.inf),
-        tau_min: Triple = (-1000.0, -3600.0, -412.0),
-        tau_max: Triple = (1000.0, 3600.0, 412.0),
+        *,
+        tau_min: Triple,
+        tau_max: Triple,
     ) -> None:
         self.primitive, self.s_bar, self.h = primitive, s_bar, h
         self.tau_min, self.tau_max = tau_min, tau_max
