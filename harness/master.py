@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import ctypes
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -29,9 +30,10 @@ import numpy as np
 
 from .controllers import JointPIDs, PIDGains, operational_space
 from .deviation import path_deviation
+from .files import replacing
 from .generators import Edge, Rule, make_generator
 from .joystick import MODES
-from .kinematics import Geometry
+from .kinematics import JOINT_UNITS, Geometry
 from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Real
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
@@ -44,6 +46,30 @@ COLUMNS = (
 )  # fmt: skip
 """The recorded signals, one column each (mode as an index into MODES, i* 0 for the joystick)."""
 _COL = {name: k for k, name in enumerate(COLUMNS)}
+
+
+def _units() -> dict[str, str]:
+    """The unit of each column of a run's CSV (empty: none); the path parameter's depends on the primitive."""
+    units = {"t": "s", "s": "m|rad", "sd": "m/s|rad/s", "x_ref": "m", "y_ref": "m", "theta_ref": "rad", "x": "m",
+             "y": "m", "theta": "rad", "deviation": "m", "orientation_error": "rad"}  # fmt: skip
+    for i, unit in enumerate(JOINT_UNITS, start=1):
+        effort = "N.m" if unit == "rad" else "N"
+        units |= {f"q{i}": unit, f"qd{i}": f"{unit}/s", f"qd_ref{i}": f"{unit}/s", f"tau_cmd{i}": effort,
+                  f"tau{i}": effort}  # fmt: skip
+    return units
+
+
+UNITS = _units()
+"""The unit of each CSV column (:meth:`Recording.write_csv`); columns without one are not listed."""
+
+CSV_COLUMNS = (*COLUMNS, "deviation", "orientation_error")
+"""The columns of a run's CSV file: the recorded signals, the path deviation and the orientation error."""
+
+
+def csv_header(name: str) -> str:
+    """A CSV column's header: the name and its unit in brackets, ``q2 [m]``."""
+    unit = UNITS.get(name)
+    return f"{name} [{unit}]" if unit else name
 
 
 @dataclass
@@ -65,10 +91,15 @@ class PrimitiveRun:
 
 @dataclass
 class Recording:
-    """Every signal of a run, plus the path deviation of each row from its segment's primitive."""
+    """Every signal of a run, plus the path deviation of each row from its segment's primitive.
+
+    ``data`` has one row per step k: the measured outputs at t_k and what the controller did with them.  ``end``,
+    if given, is the row of the state at the end of the run, t_n: the measured outputs there, the controller's
+    columns (joystick, path, references, commands) held from the last step, whose command the FMU held to t_n."""
 
     data: np.ndarray
     segments: list[PrimitiveRun]
+    end: np.ndarray | None = None
     deviation: np.ndarray = field(init=False)
     orientation_error: np.ndarray = field(init=False)
 
@@ -87,14 +118,29 @@ class Recording:
     def __len__(self) -> int:
         return len(self.data)
 
-    def write_csv(self, path: Path) -> None:
-        """All columns, the mode by name, plus the path deviation and orientation error."""
-        with Path(path).open("w", newline="") as f:
+    def columns(self, every: int = 1) -> dict[str, np.ndarray]:
+        """:data:`CSV_COLUMNS` by name: every ``every``-th step's row, then the end row (if there is one)."""
+        if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
+            raise ValueError(f"every = {every!r}: record every N-th step needs a whole number N >= 1")
+        table = np.column_stack([self.data, self.deviation, self.orientation_error])[::every]
+        if self.end is not None and self.segments:
+            e = self.end
+            d, o = path_deviation(self.segments[-1].primitive, e[_COL["x"], None], e[_COL["y"], None],
+                                  e[_COL["theta"], None])  # fmt: skip
+            table = np.vstack([table, [*e, d[0], o[0]]])
+        return {name: table[:, j] for j, name in enumerate(CSV_COLUMNS)}
+
+    def write_csv(self, path: Path, every: int = 1) -> None:
+        """:meth:`columns` as CSV, the units in the header (:func:`csv_header`), the mode by name; written whole
+        or not at all (:func:`harness.files.replacing`)."""
+        columns = self.columns(every)
+        table = np.column_stack(list(columns.values()))
+        mode_col = _COL["mode"]
+        int_cols = {_COL["i_star"], _COL["sat1"], _COL["sat2"], _COL["sat3"]}
+        with replacing(path) as tmp, tmp.open("w", newline="") as f:
             w = csv.writer(f)
-            w.writerow([*COLUMNS, "deviation", "orientation_error"])
-            mode_col = _COL["mode"]
-            int_cols = {_COL["i_star"], _COL["sat1"], _COL["sat2"], _COL["sat3"]}
-            for row, d, o in zip(self.data, self.deviation, self.orientation_error, strict=True):
+            w.writerow([csv_header(c) for c in CSV_COLUMNS])
+            for row in table:
                 out = []
                 for k, v in enumerate(row):
                     if k == mode_col:
@@ -103,7 +149,35 @@ class Recording:
                         out.append(str(int(v)))
                     else:
                         out.append(repr(float(v)))
-                w.writerow([*out, repr(float(d)), repr(float(o))])
+                w.writerow(out)
+
+
+def read_csv(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """A run's CSV file (:meth:`Recording.write_csv`) as columns by name (units stripped from the header; the mode
+    as an index into MODES).  ValueError naming the file for a file that is not one."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is None:
+            raise ValueError(f"{path}: empty file, expected a run's CSV with the header {','.join(CSV_COLUMNS)}")
+        names = [h.split(" [", 1)[0].strip() for h in header]
+        missing = [c for c in CSV_COLUMNS if c not in names]
+        if missing:
+            raise ValueError(f"{path}: not a run's CSV: no column {missing[0]!r} in the header")
+        mode_col = names.index("mode")
+        rows = []
+        for line, row in enumerate(reader, start=2):
+            if len(row) != len(names):
+                raise ValueError(f"{path}, line {line}: {len(row)} fields, the header has {len(names)}")
+            try:
+                rows.append([MODES.index(v) if j == mode_col else float(v) for j, v in enumerate(row)])
+            except ValueError:
+                raise ValueError(f"{path}, line {line}: not a number or a mode: {row}") from None
+    if not rows:
+        raise ValueError(f"{path}: no rows")
+    table = np.array(rows, dtype=float)
+    return {name: table[:, j] for j, name in enumerate(names)}
 
 
 class Progress:
@@ -283,7 +357,8 @@ def simulate(
     finally:
         _sync(plant, outs[done], flg[done], t)
     bar.update(n)
-    return Recording(_assemble(n, t0, h, alphas, runs, trace, outs, flg), segments)
+    data, end = _assemble(n, t0, h, alphas, runs, trace, outs, flg)
+    return Recording(data, segments, end)
 
 
 if (Q, QD, TAU, POSE) != (0, 3, 6, 12):  # simulate's loop indexes the outputs with these offsets written out
@@ -311,8 +386,9 @@ def _assemble(
     trace: list[float],
     outs: ctypes.Array,
     flg: ctypes.Array,
-) -> np.ndarray:
-    """The Recording's data: one row of COLUMNS per step from what the loop left in its buffers."""
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The Recording's data, one row of COLUMNS per step, and its end row, from what the loop left in its
+    buffers."""
     out = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
     flags = np.frombuffer(flg, dtype=np.dtype(f"i{ctypes.sizeof(flg._type_._type_)}")).reshape(n + 1, -1)
     tr = np.array(trace, dtype=np.float64).reshape(n, _N_TRACE)
@@ -333,7 +409,16 @@ def _assemble(
         data[:, c[f"qd{j + 1}"]] = out[:n, QD + j]
         data[:, c[f"tau{j + 1}"]] = out[1:, TAU + j]  # applied over step k: read after it
         data[:, c[f"sat{j + 1}"]] = flags[1:, j]
-    return data
+    if n == 0:
+        return data, None
+    end = data[-1].copy()
+    end[c["t"]] = t0 + n * h
+    for j, name in enumerate(("x", "y", "theta")):
+        end[c[name]] = out[n, POSE + j]
+    for j in range(3):
+        end[c[f"q{j + 1}"]] = out[n, Q + j]
+        end[c[f"qd{j + 1}"]] = out[n, QD + j]
+    return data, end
 
 
 def scenario_inputs(

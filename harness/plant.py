@@ -395,6 +395,20 @@ class _FMI3(_Interface):
 _INTERFACES: dict[int, type[_Interface]] = {2: _FMI2, 3: _FMI3}
 
 
+def refused_parameter(parameters: Mapping[str, float], fmi_version: int = 2) -> tuple[str | None, str] | None:
+    """The FMU's own check of parameter values, before any run: None if it initialises with them, else (the
+    parameter its message names, or None, and the message).  The FMU is the one judge of what is valid (its
+    fmi2EnterInitializationMode refuses what its equations cannot use), so the harness repeats no rule of it."""
+    try:
+        Plant(fmi_version=fmi_version, parameters=parameters).close()
+    except FMUCallError as e:
+        text = str(e)
+        reason = text.partition("invalid parameter: ")[2] or text
+        name = reason.split(" = ", 1)[0] if " = " in reason else None
+        return (name if name in parameters else None), reason
+    return None
+
+
 class Plant:
     """One Co-Simulation instance of the arm, initialised and ready to step, on an FMI 2.0 or FMI 3.0 FMU.
 

@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import functools
 import math
 import os
@@ -90,8 +91,10 @@ __all__ = [
     "TomlTable",
     "installed_model_description",
     "list_shipped",
+    "read_gains",
     "read_toml",
     "shipped",
+    "with_parameters",
 ]
 
 Triple = tuple[float, float, float]
@@ -142,7 +145,7 @@ def installed_model_description() -> ModelDescription:
     return _read_md(str(fmu_path()))
 
 
-def _md_with(md: ModelDescription, parameters: Mapping[str, float]) -> ModelDescription:
+def with_parameters(md: ModelDescription, parameters: Mapping[str, float]) -> ModelDescription:
     """A copy of ``md`` whose start values carry ``parameters`` (so Geometry and q_start see the overrides)."""
     if not parameters:
         return md
@@ -167,6 +170,12 @@ def _triple(value: object) -> Triple | None:
     return (float(items[0]), float(items[1]), float(items[2]))
 
 
+def did_you_mean(word: str, candidates: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for the candidate closest to a mistyped ``word``, or ``""`` if none is close."""
+    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.75)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 class TomlTable:
     """One TOML table being read: remembers which keys were asked for, so :meth:`finish` can refuse the rest."""
 
@@ -188,7 +197,10 @@ class TomlTable:
         if key in self.data:
             return self.data[key]
         if default is _MISSING:
-            raise self.error(key, "missing (required)")
+            # A required key is most often missing because it is misspelt: name the misspelling.
+            typo = difflib.get_close_matches(key, [k for k in self.data if k not in self.asked], n=1, cutoff=0.75)
+            hint = f"; the table has the unknown key {typo[0]!r}: a misspelling of {key!r}?" if typo else ""
+            raise self.error(key, f"missing (required){hint}")
         return default
 
     def number(self, key: str, default: Any = _MISSING) -> Any:
@@ -237,8 +249,9 @@ class TomlTable:
     def finish(self) -> None:
         unknown = [k for k in self.data if k not in self.asked]
         if unknown:
-            allowed = ", ".join(dict.fromkeys(self.asked)) or "none"
-            raise self.error(unknown[0], f"unknown key; expected one of: {allowed}")
+            allowed = list(dict.fromkeys(self.asked))
+            hint = did_you_mean(unknown[0], allowed)
+            raise self.error(unknown[0], f"unknown key{hint}; expected one of: {', '.join(allowed) or 'none'}")
 
 
 def read_toml(path: Path, label: str) -> dict[str, Any]:
@@ -274,6 +287,13 @@ def _pid_gains(tab: TomlTable) -> PIDGains:
         return PIDGains(**given)
     except ValueError as e:
         raise tab.error(None, str(e)) from None
+
+
+def read_gains(path: str | os.PathLike[str]) -> PIDGains:
+    """Read a gains file (the keys of PIDGains) exactly as a scenario's ``[control] gains = "file.toml"`` is read;
+    ScenarioError naming the file and the key."""
+    path = Path(path).resolve()
+    return _pid_gains(TomlTable(read_toml(path, str(path)), str(path)))
 
 
 def _profile(tab: TomlTable, base_dir: Path) -> Profile:
@@ -401,7 +421,9 @@ def _parse(
             kw["pid"] = _pid_gains(pid)
         elif gains is not None:
             path = (base_dir / gains).resolve()
-            kw["pid"] = _pid_gains(TomlTable(read_toml(path, f"{label}: control.gains"), str(path)))
+            if not path.is_file():
+                raise control.error("gains", f"no such file {path}")
+            kw["pid"] = read_gains(path)
             kw["gains_file"] = path
         control.finish()
     top.finish()
@@ -502,6 +524,9 @@ class Scenario:
         set_ = functools.partial(object.__setattr__, self)
         if not isinstance(self.name, str) or not self.name.strip():
             raise self._error("name", f"must be a non-empty string, got {self.name!r}")
+        if any(c in self.name for c in '/\\:') or self.name.startswith(".") or not self.name.isprintable():
+            # The name becomes the output files' names: it must not lead out of the output folder.
+            raise self._error("name", f"{self.name!r}: use a plain file name (no /, \\, :, leading dot)")
         if not isinstance(self.description, str):
             raise self._error("description", f"must be a string, got {self.description!r}")
         for key in ("duration", "step"):
@@ -636,7 +661,7 @@ class Scenario:
     def resolved_model_description(self, model_description: ModelDescription | None = None) -> ModelDescription:
         """The FMU's model description with this scenario's parameters as start values (a copy if any are set)."""
         md = model_description if model_description is not None else installed_model_description()
-        return _md_with(md, self.parameters)
+        return with_parameters(md, self.parameters)
 
     def geometry(self, model_description: ModelDescription | None = None) -> Geometry:
         """The arm's kinematic parameters and joint limits, from the FMU with this scenario's parameters."""
@@ -664,6 +689,10 @@ class Scenario:
             if start.get(name) is None:
                 raise ScenarioError(f"{self._label}: start: the FMU has no start value for {name}")
             q.append(float(start[name]))
+        try:
+            check_limits(geom, q)
+        except KinematicsError as e:
+            raise self._error("parameters", f"q_start: {e}") from None
         return (q[0], q[1], q[2])
 
     def fmu_parameters(self, model_description: ModelDescription | None = None) -> dict[str, float]:

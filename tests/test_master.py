@@ -22,7 +22,7 @@ from harness.controllers import PIDGains
 from harness.generators import GENERATORS, make_generator
 from harness.joystick import MODES
 from harness.kinematics import Geometry, joint_rates
-from harness.master import COLUMNS, Control, Recording, scenario_inputs, simulate, tau_bounds
+from harness.master import COLUMNS, CSV_COLUMNS, Control, Recording, read_csv, scenario_inputs, simulate, tau_bounds
 from harness.plant import BOOLEAN_OUTPUTS, INPUTS, REAL_OUTPUTS, Plant
 from harness.primitives import make_primitive
 from harness.scenario import Scenario, shipped
@@ -119,7 +119,14 @@ def reference_simulate(plant: Plant, control: Control, modes: np.ndarray, alpha:
             applied["tau[1]"], applied["tau[2]"], applied["tau[3]"], *(int(f) for f in flags[:3]),
         )  # fmt: skip
     plant.time = t
-    return Recording(data, segments)
+    # The end row: the state the last step reached, the controller's columns held from that step.
+    final = dict(zip(REAL_OUTPUTS, real, strict=True))
+    end = data[-1].copy()
+    end[:len(COLUMNS)] = (
+        t0 + len(alpha) * h, *data[-1][1:9], final["x"], final["y"], final["theta"],
+        final["q[1]"], final["q[2]"], final["q[3]"], final["qd[1]"], final["qd[2]"], final["qd[3]"], *data[-1][18:],
+    )  # fmt: skip
+    return Recording(data, segments, end)
 
 
 @pytest.fixture(scope="module")
@@ -138,6 +145,7 @@ def test_lean_loop_is_bit_identical_to_the_plain_one(lift: Scenario, rule: str) 
         assert lean.time == plain.time
     assert rec.data.shape == ref.data.shape == (lift.n_steps, len(COLUMNS))
     assert rec.data.tobytes() == ref.data.tobytes()
+    assert rec.end is not None and rec.end.tobytes() == ref.end.tobytes()
     assert rec.deviation.tobytes() == ref.deviation.tobytes()
     assert rec.orientation_error.tobytes() == ref.orientation_error.tobytes()
     assert [(s.mode, s.start, s.stop, s.primitive.xe0) for s in rec.segments] == [
@@ -196,8 +204,10 @@ def test_csv_round_trip(short_run: Recording, tmp_path: Path) -> None:
     short_run.write_csv(path)
     with path.open(newline="") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == [*COLUMNS, "deviation", "orientation_error"]
-    assert len(rows) == len(short_run) + 1
+    assert rows[0][:4] == ["t [s]", "mode", "alpha", "s [m|rad]"]
+    assert rows[0][COLUMNS.index("q2")] == "q2 [m]" and rows[0][COLUMNS.index("tau1")] == "tau1 [N.m]"
+    assert rows[0][-2:] == ["deviation [m]", "orientation_error [rad]"]
+    assert len(rows) == len(short_run) + 2  # the header, a row per step and the end row
     mode_col = COLUMNS.index("mode")
     for k in (0, 1, 199, len(short_run) - 1):
         row = rows[k + 1]
@@ -205,6 +215,37 @@ def test_csv_round_trip(short_run: Recording, tmp_path: Path) -> None:
         values = [MODES.index(v) if j == mode_col else float(v) for j, v in enumerate(row)]
         assert values[: len(COLUMNS)] == short_run.data[k].tolist()
         assert values[-2:] == [short_run.deviation[k], short_run.orientation_error[k]]
+    columns = read_csv(path)
+    assert set(columns) == set(CSV_COLUMNS)
+    assert columns["t"][-1] == pytest.approx(len(short_run) * (short_run["t"][1] - short_run["t"][0]), rel=1e-12)
+    assert columns["q1"][-1] == short_run.end[COLUMNS.index("q1")]
+    np.testing.assert_array_equal(columns["deviation"][:-1], short_run.deviation)
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_end_row_is_the_state_after_the_last_step(short_run: Recording, lift: Scenario) -> None:
+    """The end row holds the outputs the FMU reached at t_n: a second, shorter run that stops one step earlier has
+    as its end row the next-to-last step's measured state of the longer one."""
+    parameters, control, modes, alpha = scenario_inputs(lift)
+    with Plant(parameters=parameters) as plant:
+        shorter = simulate(plant, control, modes[:399], alpha[:399], lift.step)
+    measured = [COLUMNS.index(c) for c in ("t", "x", "y", "theta", "q1", "q2", "q3", "qd1", "qd2", "qd3")]
+    np.testing.assert_array_equal(shorter.end[measured], short_run.data[399][measured])
+
+
+def test_csv_every_nth_step(short_run: Recording, tmp_path: Path) -> None:
+    short_run.write_csv(tmp_path / "thin.csv", every=50)
+    columns = read_csv(tmp_path / "thin.csv")
+    np.testing.assert_array_equal(columns["t"][:-1], short_run["t"][::50])
+    assert len(columns["t"]) == 400 // 50 + 1
+    with pytest.raises(ValueError, match="whole number N >= 1"):
+        short_run.write_csv(tmp_path / "bad.csv", every=0)
+
+
+def test_read_csv_refuses_other_files(tmp_path: Path) -> None:
+    (tmp_path / "joy.csv").write_text("time,mode,alpha\n0,lift,0\n")
+    with pytest.raises(ValueError, match="not a run's CSV: no column 't'"):
+        read_csv(tmp_path / "joy.csv")
 
 
 def test_progress_is_off_by_default(

@@ -310,7 +310,10 @@ def test_immutable_pickle_copy_hash(model_description: ModelDescription) -> None
 @pytest.mark.parametrize(
     ("text", "key"),
     [
-        ("durration = 2.0\n" + MINIMAL, r": durration: unknown key; expected one of: name, description, duration"),
+        (
+            "durration = 2.0\n" + MINIMAL,
+            r": durration: unknown key \(did you mean 'duration'\?\); expected one of: name, description, duration",
+        ),
         (MINIMAL + "[start]\nqq = [0, 0, 0]\n", r": start\.qq: unknown key; expected one of: q, pose"),
         (MINIMAL.replace("s_bar = {", "speed = 1\ns_bar = {"), r": joystick\.speed: unknown key"),
         (MINIMAL.replace("{ lift = 0.1 }", "{ lift = 0.1, lfit = 0.1 }"), r": joystick\.s_bar\.lfit: unknown key"),
@@ -327,7 +330,12 @@ def test_unknown_keys(tmp_path: Path, text: str, key: str, model_description: Mo
 @pytest.mark.parametrize(
     ("text", "match"),
     [
-        (MINIMAL.replace("duration = 1.0", ""), r": duration: missing \(required\)"),
+        (MINIMAL.replace("duration = 1.0", ""), r": duration: missing \(required\)$"),
+        (
+            MINIMAL.replace("duration = 1.0", "duraton = 1.0"),
+            r": duration: missing \(required\); the table has the unknown key 'duraton': a misspelling of 'duration'\?",
+        ),
+        (MINIMAL.replace('name = "mini"', 'name = "../escaped"'), r": name: '\.\./escaped': use a plain file name"),
         (MINIMAL.replace("duration = 1.0", 'duration = "1 s"'), r": duration: expected a number, got '1 s'"),
         (MINIMAL.replace("duration = 1.0", "duration = true"), r": duration: expected a number, got True"),
         (MINIMAL.replace("duration = 1.0", "duration = -1.0"), r": duration: must be a positive number"),
@@ -417,7 +425,10 @@ def test_errors_name_the_file_and_the_key(
 @pytest.mark.parametrize(
     ("gains", "match"),
     [
-        ("kp = [1, 1, 1]\nkdd = [1, 1, 1]\n", r"gains_file\.toml: kdd: unknown key; expected one of: kp, ki, kd"),
+        (
+            "kp = [1, 1, 1]\nkdd = [1, 1, 1]\n",
+            r"gains_file\.toml: kdd: unknown key \(did you mean 'kd'\?\); expected one of: kp, ki, kd",
+        ),
         ("kp = [1, 1]\n", r"gains_file\.toml: kp: expected three finite numbers"),
         ("derivative_filter = -5\n", r"gains_file\.toml: derivative_filter = -5\.0 must be positive"),
         ("kp = [1, 1, 1\n", r"gains_file\.toml: not valid TOML"),

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from harness.controllers import JointPIDs, PIDGains
+from harness.scenario import read_gains
 from harness.tuning.analysis import SMALL_GRID, analyse
 from harness.tuning.linearise import linearise, shared
 from harness.tuning.loops import (
@@ -21,7 +22,7 @@ from harness.tuning.loops import (
     spectral_radius,
 )
 from harness.tuning.margins import margins, ss_freqresp, tf_freqresp
-from harness.tuning.tune import gains_toml, read_gains, tune, write_gains
+from harness.tuning.tune import gains_toml, tune, write_gains
 from harness.tuning.validate import (
     cosim_velocity_loops,
     decay_ratio,

@@ -4,17 +4,20 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
 from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
+from ..files import replacing
+from ..options import between, positive
 from .analysis import FULL_GRID, SMALL_GRID, Grid, GridAnalysis, analyse
 
 GRIDS = {"full": FULL_GRID, "coarse": Grid(n=3, payloads=(0.0, 65.0, 130.0)), "small": SMALL_GRID}
 
 
 def _gains(args: argparse.Namespace) -> tuple[PIDGains, str]:
-    from .tune import read_gains
+    from ..scenario import read_gains
 
     if args.gains == "paper":
         return PAPER_GAINS, "Table 5 as printed (PAPER_GAINS)"
@@ -30,11 +33,13 @@ def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> 
     text = margins_markdown(a, title, pm, gm_db)
     worst = min(a.sampled, key=lambda w: w.pm.pm if w.pm else 0.0)
     op = worst.at.get("pm")
-    if op is not None:
-        files = plot_loops(op, a.gains, a.h, out)
-        text += "\nPlots at the worst phase-margin point: " + ", ".join(f.name for f in files) + "\n"
+    if op is not None and worst.pm is not None:
+        about = f"the worst phase margin over the grid: joint {worst.joint}, {worst.pm.pm:.1f} deg"
+        files = plot_loops(op, a.gains, a.h, out, about=about)
+        text += f"\nPlots of all three joint loops at {about}: " + ", ".join(f.name for f in files) + "\n"
     path = out / "margins.md"
-    path.write_text(text)
+    with replacing(path) as tmp:
+        tmp.write_text(text)
     print(text)
     print(f"wrote {path}")
     return path
@@ -67,11 +72,11 @@ def _tune(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser, step: float) -> None:
-    p.add_argument("--step", type=float, default=step, help=f"communication step h in s (default {step:g})")
+    p.add_argument("--step", type=positive, default=step, help=f"communication step h in s (default {step:g})")
     p.add_argument("--grid", choices=sorted(GRIDS), default="full",
                    help="operating-point grid (full: 5x5x5 configurations x 7 payloads 0-130 kg)")
-    p.add_argument("--pm", type=float, default=60.0, help="target phase margin, deg (default 60)")
-    p.add_argument("--gm", type=float, default=10.0, help="target gain margin, dB (default 10)")
+    p.add_argument("--pm", type=between(0.0, 180.0, "deg"), default=60.0, help="target phase margin, deg (default 60)")
+    p.add_argument("--gm", type=between(0.0, math.inf, "dB"), default=10.0, help="target gain margin, dB (default 10)")
 
 
 def add_margins_parser(subparsers: Any) -> argparse.ArgumentParser:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import PIDGains
+from ..files import replacing
 from .analysis import GridAnalysis, WorstCase
 from .linearise import OperatingPoint
 from .loops import joint_loop
@@ -82,9 +83,12 @@ def margins_markdown(a: GridAnalysis, title: str = "", pm: float = 60.0, gm_db: 
     return "\n".join(lines) + "\n"
 
 
-def plot_loops(op: OperatingPoint, gains: PIDGains, h: float, out: Path, stem: str = "loops") -> list[Path]:
+def plot_loops(
+    op: OperatingPoint, gains: PIDGains, h: float, out: Path, stem: str = "loops", about: str = ""
+) -> list[Path]:
     """Bode and Nyquist plots of the three joint loops (continuous and sampled at h) and the step responses of
-    the sampled velocity loops at the operating point; returns the files written."""
+    the sampled velocity loops at the operating point, ``about`` saying in each title why that point; returns the
+    files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,11 +123,14 @@ def plot_loops(op: OperatingPoint, gains: PIDGains, h: float, out: Path, stem: s
         axN[j - 1].set_title(f"joint {j}: Nyquist")
         axN[j - 1].legend(fontsize=7)
     where = "(" + ", ".join(f"{v:.3f}" for v in op.q) + f"), {op.payload:g} kg"
-    fig.suptitle(f"Bode at q = {where}")
+    suffix = f" ({about})" if about else ""
+    fig.suptitle(f"Bode at q = {where}{suffix}")
+    figN.suptitle(f"Nyquist at q = {where}{suffix}")
     fig.tight_layout()
     figN.tight_layout()
     for f, name in ((fig, f"{stem}_bode.png"), (figN, f"{stem}_nyquist.png")):
-        f.savefig(out / name, dpi=110)
+        with replacing(out / name) as tmp:
+            f.savefig(tmp, dpi=110, format="png")
         plt.close(f)
         files.append(out / name)
     figS, axS = plt.subplots(1, 3, figsize=(13, 4))
@@ -135,8 +142,10 @@ def plot_loops(op: OperatingPoint, gains: PIDGains, h: float, out: Path, stem: s
         axS[j - 1].set_title(f"joint {j}: rise {1e3 * m.rise_time:.2f} ms, overshoot {100 * m.overshoot:.1f} %")
         axS[j - 1].set_xlabel("t [s]")
         axS[j - 1].set_ylabel(f"qd{j} / unit step [{UNITS[j - 1]}]")
+    figS.suptitle(f"Velocity step responses at q = {where}{suffix}")
     figS.tight_layout()
-    figS.savefig(out / f"{stem}_step.png", dpi=110)
+    with replacing(out / f"{stem}_step.png") as tmp:
+        figS.savefig(tmp, dpi=110, format="png")
     plt.close(figS)
     files.append(out / f"{stem}_step.png")
     return files

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import PIDGains
+from ..files import replacing
 from .analysis import point_margins
 from .linearise import OperatingPoint, shared
 
@@ -200,13 +201,7 @@ def gains_toml(gains: PIDGains, comment: str = "") -> str:
 def write_gains(path: str | Path, gains: PIDGains, comment: str = "") -> Path:
     """Write a gains file; returns its path."""
     path = Path(path)
-    path.write_text(gains_toml(gains, comment))
+    with replacing(path) as tmp:
+        tmp.write_text(gains_toml(gains, comment))
     return path
 
-
-def read_gains(path: str | Path) -> PIDGains:
-    """Read a gains file exactly as a scenario's ``[control] gains = "file.toml"`` is read (harness.scenario)."""
-    from ..scenario import TomlTable, _pid_gains, read_toml
-
-    path = Path(path).resolve()
-    return _pid_gains(TomlTable(read_toml(path, str(path)), str(path)))
