@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from .files import replacing
+from .files import Interrupted, replacing
 from .generators import GENERATORS
 from .options import positive, positive_int
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path, refused_parameter
@@ -37,14 +37,6 @@ EXIT_CODES = f"""exit codes:
   {EXIT_USAGE}    usage: an unknown option or a value of the wrong kind
   {EXIT_FAILED}    ran, but the result fails its check (the verdict of a run, the margins of a loop)
   {EXIT_INTERRUPTED}  interrupted (Ctrl-C); finished outputs are kept, no partial file is left"""
-
-
-class Interrupted(Exception):  # noqa: N818 (Ctrl-C, not an error)
-    """Ctrl-C while a command wrote its outputs: the files it finished."""
-
-    def __init__(self, kept: list[Path]) -> None:
-        super().__init__()
-        self.kept = kept
 
 
 def _version() -> str:
@@ -454,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nwallmo: interrupted; {kept}; no partial file left", file=sys.stderr)
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print("\nwallmo: interrupted; nothing written", file=sys.stderr)
+        print("\nwallmo: interrupted; outputs finished before it are kept, no partial file left", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (FMUCallError, OSError, ValueError) as e:
         if args.debug:

@@ -20,7 +20,7 @@ def test_run_writes_csv_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert len(columns["t"]) == 20001 and columns["t"][-1] == pytest.approx(1.0, rel=1e-12)
     assert max(columns["deviation"]) < 1.5e-3
     assert (tmp_path / "lift_adaptive_fmi2.png").stat().st_size > 10_000
-    assert not list(tmp_path.glob("*.part"))
+    assert not list(tmp_path.glob("*.part*"))
 
 
 def test_run_overrides_step_duration_gains_and_thins_the_csv(tmp_path: Path) -> None:

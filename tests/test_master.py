@@ -220,7 +220,7 @@ def test_csv_round_trip(short_run: Recording, tmp_path: Path) -> None:
     assert columns["t"][-1] == pytest.approx(len(short_run) * (short_run["t"][1] - short_run["t"][0]), rel=1e-12)
     assert columns["q1"][-1] == short_run.end[COLUMNS.index("q1")]
     np.testing.assert_array_equal(columns["deviation"][:-1], short_run.deviation)
-    assert not list(tmp_path.glob("*.part"))
+    assert not list(tmp_path.glob("*.part*"))
 
 
 def test_end_row_is_the_state_after_the_last_step(short_run: Recording, lift: Scenario) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
-from ..files import replacing
+from ..files import Interrupted, replacing
 from ..options import between, positive
 from .analysis import FULL_GRID, SMALL_GRID, Grid, GridAnalysis, analyse
 
@@ -66,8 +66,11 @@ def _tune(args: argparse.Namespace) -> int:
     )
     path = write_gains(args.out, result.gains, comment)
     print(f"wrote {path} (verified on the grid: {result.verified})")
-    a = analyse(result.gains, args.step, points, step_limit=True)
-    _report(a, f"Margins of the tuned gains ({path.name})", Path(args.report), args.pm, args.gm)
+    try:
+        a = analyse(result.gains, args.step, points, step_limit=True)
+        _report(a, f"Margins of the tuned gains ({path.name})", Path(args.report), args.pm, args.gm)
+    except KeyboardInterrupt:
+        raise Interrupted([path]) from None
     return 0 if result.verified else 3
 
 
