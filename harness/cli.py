@@ -12,11 +12,13 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from .files import Interrupted, replacing
+from .files import Interrupted, absolute, replacing
 from .generators import GENERATORS
 from .options import positive, positive_int
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path, refused_parameter
 from .scenario import (
+    MAX_STEPS,
+    MAX_SUBSTEPS,
     Scenario,
     ScenarioError,
     did_you_mean,
@@ -128,14 +130,16 @@ def _scenario(
     step: float | None = None,
     duration: float | None = None,
     gains: str | None = None,
+    force: bool = False,
 ) -> Scenario:
-    """A scenario file or shipped name, with the command line's overrides, checked against the FMU."""
+    """A scenario file or shipped name, with the command line's overrides, checked against the FMU; ``force`` lifts
+    the resource limits (harness.scenario.MAX_STEPS, MAX_SUBSTEPS)."""
     path = Path(name_or_path)
     if not path.is_file():
         if name_or_path not in list_shipped():
             raise ScenarioError(f"{name_or_path}: no such file or shipped scenario ({', '.join(list_shipped())})")
         path = shipped(name_or_path)
-    scenario = Scenario.load(path)
+    scenario = Scenario.load(path, force=force)
     overrides: dict[str, object] = {}
     if step is not None or duration is not None:
         h = step if step is not None else scenario.step
@@ -146,10 +150,7 @@ def _scenario(
             raise ScenarioError(f"{given}: the duration {t:g} s is not a whole number of steps of {h:g} s")
         overrides |= {"step": h, "duration": t}
     if gains is not None:
-        gains_path = Path(gains)
-        if not gains_path.is_file():
-            raise ScenarioError(f"--gains {gains}: no such file" + (" (a folder)" if gains_path.is_dir() else ""))
-        overrides |= {"pid": read_gains(gains_path), "gains_file": gains_path.resolve()}
+        overrides |= {"pid": read_gains(gains, f"--gains {gains}"), "gains_file": absolute(gains)}
     parsed = _parse_sets(sets or [])
     if parsed:
         start_given = scenario.start_q is not None or scenario.start_pose is not None
@@ -172,15 +173,20 @@ def _run(args: argparse.Namespace) -> int:
     from .plots import plot_run
     from .verdict import judge
 
-    scenario = _scenario(args.scenario, args.set, step=args.step, duration=args.duration, gains=args.gains)
+    scenario = _scenario(
+        args.scenario, args.set, step=args.step, duration=args.duration, gains=args.gains, force=args.force
+    )
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {args.out}: is a file, not a folder")
     rule = args.generator or scenario.generator
+    if not scenario.sample()[1].any():
+        print(f"wallmo: warning: {scenario.name}: the joystick stays at 0 for the whole run ({scenario.duration:g} s), "
+              "so the path does not move; is the profile's time within the run?", file=sys.stderr)  # fmt: skip
     rec = run_scenario(
         scenario, rule=rule, progress=not args.quiet, realtime=args.realtime, fmi_version=args.fmi_version
     )
     verdict = judge(rec, scenario)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {args.out}: is a file, not a folder")
     stem = _stem(scenario, rule, args.fmi_version)
     kept: list[Path] = []
     try:
@@ -208,7 +214,7 @@ def _compare(args: argparse.Namespace) -> int:
     from .master import run_scenario
     from .verdict import judge
 
-    scenario = _scenario(args.scenario, args.set)
+    scenario = _scenario(args.scenario, args.set, force=args.force)
     rows = []
     for rule in GENERATORS:
         rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
@@ -231,7 +237,7 @@ def _optimal(args: argparse.Namespace) -> int:
     from .optimal import NoTargetError, ToppraMissingError, optimal_traversal
     from .verdict import judge
 
-    scenario = _scenario(args.scenario, args.set)
+    scenario = _scenario(args.scenario, args.set, force=args.force)
     try:
         opt = optimal_traversal(scenario)
     except NoTargetError as e:
@@ -337,9 +343,14 @@ def _add_fmi_version(
 
 
 def _add_set(parser: argparse.ArgumentParser) -> None:
+    """``--set NAME=VALUE`` and ``--force``, the options of every command that runs a scenario."""
     parser.add_argument(
         "--set", action="append", default=[], metavar="NAME=VALUE",
         help="an FMU parameter, e.g. m_payload=130 or \"kf[3]=0.6\" (repeatable)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--force", action="store_true",
+        help=f"run beyond the resource limits ({MAX_STEPS} steps, {MAX_SUBSTEPS} integrator steps per step)",
     )  # fmt: skip
 
 

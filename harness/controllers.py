@@ -27,6 +27,10 @@ def operational_space(
     return joint_rates(geom, q, (v1 + p1 * (r1 - x1), v2 + p2 * (r2 - x2), v3 + p3 * (r3 - x3)))
 
 
+MIN_DERIVATIVE_FILTER = 1e-3
+"""The slowest derivative filter a gains file may ask for, rad/s."""
+
+
 @dataclass(frozen=True)
 class PIDGains:
     """Gains of the three joint velocity PIDs, u = kp e + ki int(e) + kd de/dt with e = qd_ref - qd (Table 5: P, I, D).
@@ -55,8 +59,11 @@ class PIDGains:
             values = getattr(self, name)
             if len(values) != 3 or not all(math.isfinite(v) and v >= 0.0 for v in values):
                 raise ValueError(f"PID gains {name} = {values!r} must be three finite numbers >= 0")
-        if not (self.derivative_filter > 0.0):
-            raise ValueError(f"derivative_filter = {self.derivative_filter!r} must be positive (inf: no filter)")
+        if not (self.derivative_filter >= MIN_DERIVATIVE_FILTER):
+            raise ValueError(
+                f"derivative_filter = {self.derivative_filter!r} must be at least {MIN_DERIVATIVE_FILTER:g} rad/s "
+                "(inf: no filter); a slower filter, a time constant over 1000 s, leaves no derivative action in a run"
+            )
 
 
 PAPER_GAINS = PIDGains(derivative_filter=math.inf, anti_windup=False, derivative_on_measurement=False)

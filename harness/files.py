@@ -4,11 +4,12 @@ onto it when complete, so that an error or Ctrl-C never leaves a partial file wh
 from __future__ import annotations
 
 import os
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["PART_SUFFIX", "Interrupted", "replacing"]
+__all__ = ["MAX_INPUT_BYTES", "PART_SUFFIX", "InputFileError", "Interrupted", "absolute", "read_text", "replacing"]
 
 PART_SUFFIX = ".part"
 """Marks a file being written: ``run.part.csv`` becomes ``run.csv`` when it is complete (the real suffix stays last,
@@ -35,3 +36,49 @@ class Interrupted(Exception):  # noqa: N818 (Ctrl-C, not an error)
     def __init__(self, kept: list[Path]) -> None:
         super().__init__()
         self.kept = kept
+
+
+def absolute(path: str | os.PathLike[str]) -> Path:
+    """``path`` made absolute and normalised without following symbolic links (``Path.resolve`` raises on a link
+    loop; the file's own check, :func:`read_text`, then names the problem)."""
+    return Path(os.path.abspath(path))
+
+
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+"""The largest input file read (scenario, gains, sweep, joystick CSV): 4 MiB, a hundred times the largest shipped
+one; a larger file is refused before it is read."""
+
+
+class InputFileError(ValueError):
+    """An input file that cannot be read as text: the message names the file and why."""
+
+
+def read_text(path: str | os.PathLike[str], label: str = "", limit: int = MAX_INPUT_BYTES) -> str:
+    """The text of a regular UTF-8 file of at most ``limit`` bytes (a leading byte-order mark dropped).
+
+    Anything else is refused with one line naming ``label`` (default: the path): a missing file, a folder, a device
+    or a pipe (which would never end), a file too large, one that cannot be read, text that is not UTF-8."""
+    where = label or str(path)
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise InputFileError(f"{where}: no such file") from None
+    except OSError as e:  # a symlink loop, a name too long, a folder without permission
+        raise InputFileError(f"{where}: cannot be read: {e.strerror or e}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputFileError(f"{where}: is a folder, expected a file")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputFileError(f"{where}: not a regular file (a device, pipe or socket)")
+    if info.st_size > limit:
+        raise InputFileError(f"{where}: {info.st_size} bytes, more than the {limit} an input file may have")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as e:
+        raise InputFileError(f"{where}: cannot be read: {e.strerror or e}") from None
+    if len(data) > limit:  # it grew after the size check
+        raise InputFileError(f"{where}: more than the {limit} bytes an input file may have")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputFileError(f"{where}: not UTF-8 text (byte {e.start})") from None

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import bisect
 import csv
+import io
 import math
 import os
 from abc import ABC, abstractmethod
@@ -34,6 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .files import read_text
 
 __all__ = [
     "CSV_COLUMNS",
@@ -543,10 +546,10 @@ def read_csv(path: str | os.PathLike[str]) -> Schedule:
     modes: list[str] = []
     alphas: list[str] = []
     lines: list[int] = []
-    with path.open(newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header: list[str] | None = None
-        col: dict[str, int] = {}
+    reader = csv.reader(io.StringIO(read_text(path), newline=""))
+    header: list[str] | None = None
+    col: dict[str, int] = {}
+    try:
         for row in reader:
             if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
                 continue
@@ -576,6 +579,8 @@ def read_csv(path: str | os.PathLike[str]) -> Schedule:
             modes.append(row[col["mode"]].strip())
             alphas.append(row[col["alpha"]].strip())
             lines.append(reader.line_num)
+    except csv.Error as e:  # a field over the csv module's limit (128 KiB), a NUL byte
+        raise ValueError(f"{path} line {reader.line_num}: not a CSV line: {e}") from None
     if header is None:
         raise ValueError(f"{path}: the file is empty; expected a header line {','.join(CSV_COLUMNS)} and data rows")
     if not lines:

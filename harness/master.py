@@ -51,7 +51,7 @@ _COL = {name: k for k, name in enumerate(COLUMNS)}
 def _units() -> dict[str, str]:
     """The unit of each column of a run's CSV (empty: none); the path parameter's depends on the primitive."""
     units = {"t": "s", "s": "m|rad", "sd": "m/s|rad/s", "x_ref": "m", "y_ref": "m", "theta_ref": "rad", "x": "m",
-             "y": "m", "theta": "rad", "deviation": "m", "orientation_error": "rad"}  # fmt: skip
+             "y": "m", "theta": "rad", "deviation": "m", "orientation_error": "rad", "tracking_error": "m"}  # fmt: skip
     for i, unit in enumerate(JOINT_UNITS, start=1):
         effort = "N.m" if unit == "rad" else "N"
         units |= {f"q{i}": unit, f"qd{i}": f"{unit}/s", f"qd_ref{i}": f"{unit}/s", f"tau_cmd{i}": effort,
@@ -62,8 +62,9 @@ def _units() -> dict[str, str]:
 UNITS = _units()
 """The unit of each CSV column (:meth:`Recording.write_csv`); columns without one are not listed."""
 
-CSV_COLUMNS = (*COLUMNS, "deviation", "orientation_error")
-"""The columns of a run's CSV file: the recorded signals, the path deviation and the orientation error."""
+CSV_COLUMNS = (*COLUMNS, "deviation", "orientation_error", "tracking_error")
+"""The columns of a run's CSV file: the recorded signals, the path deviation, the orientation error and the tracking
+error (:class:`Recording`)."""
 
 
 def csv_header(name: str) -> str:
@@ -101,9 +102,15 @@ class Recording:
     segments: list[PrimitiveRun]
     end: np.ndarray | None = None
     deviation: np.ndarray = field(init=False)
+    """Distance of the tool from its segment's path (across it), m."""
     orientation_error: np.ndarray = field(init=False)
+    """theta against the path's orientation, rad."""
+    tracking_error: np.ndarray = field(init=False)
+    """Distance of the tool from the reference point (x_ref, y_ref) (along the path too), m: a tool that stays on the
+    path line but lags its reference shows here, not in the deviation."""
 
     def __post_init__(self) -> None:
+        self.tracking_error = np.hypot(self["x"] - self["x_ref"], self["y"] - self["y_ref"])
         self.deviation = np.zeros(len(self.data))
         self.orientation_error = np.zeros(len(self.data))
         for seg in self.segments:
@@ -122,12 +129,13 @@ class Recording:
         """:data:`CSV_COLUMNS` by name: every ``every``-th step's row, then the end row (if there is one)."""
         if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
             raise ValueError(f"every = {every!r}: record every N-th step needs a whole number N >= 1")
-        table = np.column_stack([self.data, self.deviation, self.orientation_error])[::every]
+        table = np.column_stack([self.data, self.deviation, self.orientation_error, self.tracking_error])[::every]
         if self.end is not None and self.segments:
             e = self.end
-            d, o = path_deviation(self.segments[-1].primitive, e[_COL["x"], None], e[_COL["y"], None],
-                                  e[_COL["theta"], None])  # fmt: skip
-            table = np.vstack([table, [*e, d[0], o[0]]])
+            x, y = e[_COL["x"]], e[_COL["y"]]
+            d, o = path_deviation(self.segments[-1].primitive, x, y, e[_COL["theta"]])
+            track = math.hypot(x - e[_COL["x_ref"]], y - e[_COL["y_ref"]])
+            table = np.vstack([table, [*e, float(d), float(o), track]])
         return {name: table[:, j] for j, name in enumerate(CSV_COLUMNS)}
 
     def write_csv(self, path: Path, every: int = 1) -> None:

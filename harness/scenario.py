@@ -78,6 +78,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
 from .controllers import PIDGains
+from .files import InputFileError, absolute, read_text
 from .generators import DEFAULT_GENERATOR, GENERATORS
 from .joystick import PROFILE_KINDS, Joystick, Profile, Segment, SpeedKnob, read_csv
 from .kinematics import Geometry, KinematicsError, check_limits, inverse
@@ -102,6 +103,14 @@ Triple = tuple[float, float, float]
 
 PAPER_P: Triple = (0.5, 0.5, 1.0)
 """The operational-space gain P = diag(0.5, 0.5, 1) of Table 5."""
+
+MAX_STEPS = 1_000_000
+"""The most communication steps a run may have unless forced (``wallmo run --force``): each step costs about
+0.9 kB of memory and 0.5 kB of CSV (measured), so 0.9 GB and 0.5 GB at the limit (50 s at 5e-5 s, 1000 s at 1 ms)."""
+
+MAX_SUBSTEPS = 1000
+"""The most internal integrator steps per communication step (step / h_int) unless forced: each costs four
+evaluations of the dynamics; the shipped scenarios take one."""
 
 SCENARIO_FOLDER = "scenarios"
 """The data folder of shipped scenarios inside the harness package."""
@@ -183,7 +192,7 @@ class TomlTable:
         self.data = data
         self.file = file
         self.prefix = prefix
-        self.asked: list[str] = []
+        self.asked: dict[str, None] = {}  # an ordered set: finish() looks up every key of a large table
 
     def key(self, key: str) -> str:
         return f"{self.prefix}{key}"
@@ -193,7 +202,7 @@ class TomlTable:
         return ScenarioError(f"{self.file}: {where}: {message}" if where else f"{self.file}: {message}")
 
     def raw(self, key: str, default: Any = _MISSING) -> Any:
-        self.asked.append(key)
+        self.asked[key] = None
         if key in self.data:
             return self.data[key]
         if default is _MISSING:
@@ -249,20 +258,27 @@ class TomlTable:
     def finish(self) -> None:
         unknown = [k for k in self.data if k not in self.asked]
         if unknown:
-            allowed = list(dict.fromkeys(self.asked))
+            allowed = list(self.asked)
             hint = did_you_mean(unknown[0], allowed)
             raise self.error(unknown[0], f"unknown key{hint}; expected one of: {', '.join(allowed) or 'none'}")
 
 
 def read_toml(path: Path, label: str) -> dict[str, Any]:
+    """A TOML file's tables (:func:`harness.files.read_text`'s checks first); ScenarioError naming ``label``."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{label}: no such file {path}") from None
+        text = read_text(path, label)
+    except InputFileError as e:
+        raise ScenarioError(str(e)) from None
+    return _loads(text, label)
+
+
+def _loads(text: str, label: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+        raise ScenarioError(f"{label}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not valid TOML here: nested too deeply") from None
 
 
 def _pid_gains(tab: TomlTable) -> PIDGains:
@@ -289,11 +305,16 @@ def _pid_gains(tab: TomlTable) -> PIDGains:
         raise tab.error(None, str(e)) from None
 
 
-def read_gains(path: str | os.PathLike[str]) -> PIDGains:
+def read_gains(path: str | os.PathLike[str], label: str | None = None) -> PIDGains:
     """Read a gains file (the keys of PIDGains) exactly as a scenario's ``[control] gains = "file.toml"`` is read;
-    ScenarioError naming the file and the key."""
-    path = Path(path).resolve()
-    return _pid_gains(TomlTable(read_toml(path, str(path)), str(path)))
+    ScenarioError naming ``label`` (default: the file) and the key."""
+    path = absolute(path)
+    label = label or str(path)
+    data = read_toml(path, label)
+    if not data:  # an empty file meaning "the defaults" would hide a wrong path or a failed write
+        fields = ", ".join(f.name for f in dataclasses.fields(PIDGains) if f.init)
+        raise ScenarioError(f"{label}: no gains in the file; a gains file sets at least one of {fields}")
+    return _pid_gains(TomlTable(data, label))
 
 
 def _profile(tab: TomlTable, base_dir: Path) -> Profile:
@@ -334,7 +355,7 @@ def _profile(tab: TomlTable, base_dir: Path) -> Profile:
 
 
 def _csv_profile(tab: TomlTable, key: str, name: str, base_dir: Path) -> Profile:
-    path = (base_dir / name).resolve()
+    path = absolute(base_dir / name)
     if not path.is_file():
         raise tab.error(key, f"no such file {path}")
     try:
@@ -370,9 +391,10 @@ def _parse(
     label: str,
     source: Path | str,
     default_name: str | None,
+    force: bool = False,
 ) -> Scenario:
     top = TomlTable(data, label)
-    kw: dict[str, Any] = {"source": source}
+    kw: dict[str, Any] = {"source": source, "force": force}
     kw["name"] = top.string("name", _MISSING if default_name is None else default_name)
     kw["description"] = top.string("description", "")
     kw["duration"] = top.number("duration")
@@ -420,7 +442,7 @@ def _parse(
         if pid is not None:
             kw["pid"] = _pid_gains(pid)
         elif gains is not None:
-            path = (base_dir / gains).resolve()
+            path = absolute(base_dir / gains)
             if not path.is_file():
                 raise control.error("gains", f"no such file {path}")
             kw["pid"] = read_gains(path)
@@ -460,19 +482,22 @@ class Scenario:
     pid: PIDGains = field(default_factory=PIDGains)
     source: Path | str | None = field(default=None, compare=False)
     gains_file: Path | None = field(default=None, compare=False)
+    force: bool = field(default=False, compare=False)
+    """Allow a run beyond the resource limits (MAX_STEPS, MAX_SUBSTEPS): the one override, ``--force``."""
 
     # ---- construction -------------------------------------------------------------------------------------------
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str], model_description: ModelDescription | None = None) -> Scenario:
+    def load(
+        cls, path: str | os.PathLike[str], model_description: ModelDescription | None = None, *, force: bool = False
+    ) -> Scenario:
         """Read a scenario file; relative file names in it are relative to its folder.  ``name`` defaults to the
         file name without ``.toml``.  Parameters and the start are checked against ``model_description``
-        (default: :func:`installed_model_description`).  Raises ScenarioError naming the file and the key."""
-        path = Path(path).resolve()
-        if not path.is_file():
-            raise ScenarioError(f"{path}: no such scenario file")
+        (default: :func:`installed_model_description`); ``force`` lifts the resource limits (MAX_STEPS,
+        MAX_SUBSTEPS).  Raises ScenarioError naming the file and the key."""
+        path = absolute(path)
         data = read_toml(path, str(path))
-        scenario = _parse(data, path.parent, str(path), path, path.stem)
+        scenario = _parse(data, path.parent, str(path), path, path.stem, force)
         scenario.check_fmu(model_description)
         return scenario
 
@@ -487,10 +512,7 @@ class Scenario:
     ) -> Scenario:
         """Parse scenario TOML from a string; relative file names are relative to ``base_dir``; ``source`` labels
         the text in messages.  Otherwise as :meth:`load` (``name`` is required)."""
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise ScenarioError(f"{source}: not valid TOML: {e}") from None
+        data = _loads(text, source)
         scenario = _parse(data, Path(base_dir).resolve(), source, source, None)
         scenario.check_fmu(model_description)
         return scenario
@@ -534,7 +556,16 @@ class Scenario:
             if not (_is_number(v) and math.isfinite(v) and v > 0.0):
                 raise self._error(key, f"must be a positive number of seconds, got {v!r}")
             set_(key, float(v))
-        n = round(self.duration / self.step)
+        ratio = self.duration / self.step
+        if not ratio < 1e15:  # beyond this a whole number of steps cannot be told apart (nor run)
+            raise self._error("step", f"{self.step!r} s is too small for a duration of {self.duration!r} s")
+        if ratio > MAX_STEPS + 0.5 and not self.force:
+            raise self._error(
+                "duration", f"{self.duration!r} s at a step of {self.step!r} s is {ratio:.4g} steps, more than the "
+                f"{MAX_STEPS} a run may have (about {0.9e-6 * ratio:.3g} GB of memory, {0.5e-6 * ratio:.3g} GB of "
+                "CSV); shorten it, lengthen the step, or --force",
+            )  # fmt: skip
+        n = round(ratio)
         if n < 1 or abs(n * self.step - self.duration) > 1e-9 * self.duration:
             raise self._error(
                 "step", f"duration = {self.duration!r} s is not a whole number of steps of {self.step!r} s"
@@ -559,6 +590,13 @@ class Scenario:
             if name in _START_PARAMETERS and (self.start_q is not None or self.start_pose is not None):
                 raise self._error("parameters", f"{name!r} conflicts with [start]; set the start in one place")
             params[name] = float(v)
+        h_int = params.get("h_int")
+        if h_int is not None and h_int > 0.0 and self.step / h_int > MAX_SUBSTEPS and not self.force:
+            raise self._error(
+                "parameters", f"h_int = {h_int!r} s makes {self.step / h_int:.4g} integrator steps per communication "
+                f"step of {self.step!r} s, more than {MAX_SUBSTEPS}; raise h_int (the shipped scenarios set it to the "
+                "step), or --force",
+            )  # fmt: skip
         set_("parameters", types.MappingProxyType(params))
         if not isinstance(self.joystick, Joystick):
             raise self._error("joystick", f"expected a Joystick, got {self.joystick!r}")

@@ -123,7 +123,8 @@ class Verdict:
         head = "PASS" if self.passed else f"FAIL ({'; '.join(self.failures)})"
         return (
             f"{head}: max path deviation {self.max_deviation_mm:.3f} mm, orientation error "
-            f"{self.max_orientation_error_mrad:.3f} mrad, tracking error at the end {self.end_tracking_error_mm:.3f} mm"
+            f"{self.max_orientation_error_mrad:.3f} mrad, tracking error {self.max_tracking_error_mm:.3f} mm at most "
+            f"and {self.end_tracking_error_mm:.3f} mm at the end"
             f"{reach}, {'at rest' if self.end_at_rest else 'still moving'} at the end, peak efforts {peaks} % of "
             f"the bounds"
         )
@@ -167,7 +168,7 @@ def judge(
     tau = np.column_stack([rec[f"tau{i}"] for i in (1, 2, 3)])
     sat = np.column_stack([rec[f"sat{i}"] for i in (1, 2, 3)]) != 0
     resting = np.all(np.abs(qd) < REST_SPEED, axis=1)
-    track = np.hypot(rec["x"] - rec["x_ref"], rec["y"] - rec["y_ref"])
+    track = rec.tracking_error
     peak = np.max(np.maximum(tau / hi, tau / lo), axis=0) if n else np.zeros(3)
     end_stop = bool(np.any(q < np.array(geom.q_min)) or np.any(q > np.array(geom.q_max)))
     max_dev = float(rec.deviation.max()) if n else 0.0

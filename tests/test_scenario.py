@@ -430,7 +430,7 @@ def test_errors_name_the_file_and_the_key(
             r"gains_file\.toml: kdd: unknown key \(did you mean 'kd'\?\); expected one of: kp, ki, kd",
         ),
         ("kp = [1, 1]\n", r"gains_file\.toml: kp: expected three finite numbers"),
-        ("derivative_filter = -5\n", r"gains_file\.toml: derivative_filter = -5\.0 must be positive"),
+        ("derivative_filter = -5\n", r"gains_file\.toml: derivative_filter = -5\.0 must be at least 0\.001 rad/s"),
         ("kp = [1, 1, 1\n", r"gains_file\.toml: not valid TOML"),
     ],
 )
@@ -450,5 +450,5 @@ def test_loads_errors_use_the_source_label(model_description: ModelDescription) 
 
 
 def test_missing_scenario_file(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match=r"no such scenario file"):
+    with pytest.raises(ScenarioError, match=r"absent.toml: no such file"):
         Scenario.load(tmp_path / "absent.toml")

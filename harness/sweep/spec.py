@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import absolute
 from ..joystick import MODES
 from ..kinematics import Geometry
 from ..operators import FAMILIES, Operator
@@ -378,7 +379,7 @@ def _base(top: TomlTable, folder: Path) -> tuple[dict[str, Any], Path]:
             except ScenarioError:
                 raise top.error("base", f"{raw!r} is neither a scenario file (relative to the sweep file) nor a "
                                         "shipped scenario") from None  # fmt: skip
-        path = path.resolve()
+        path = absolute(path)
         data = read_toml(path, f"{top.file}: base")
         data.pop("name", None)
         data.pop("description", None)
@@ -448,7 +449,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
             p = shipped_sweep(str(path))
         else:
             raise ScenarioError(f"{path}: no such sweep file or shipped sweep ({', '.join(names)})")
-    p = p.resolve()
+    p = absolute(p)
     data = read_toml(p, str(p))
     return parse_sweep(data, p.parent, str(p), p.stem)
 

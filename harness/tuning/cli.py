@@ -6,14 +6,25 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
 from ..files import Interrupted, replacing
 from ..options import between, positive
-from .analysis import FULL_GRID, SMALL_GRID, Grid, GridAnalysis, analyse
 
-GRIDS = {"full": FULL_GRID, "coarse": Grid(n=3, payloads=(0.0, 65.0, 130.0)), "small": SMALL_GRID}
+if TYPE_CHECKING:
+    from .analysis import Grid, GridAnalysis
+
+GRID_NAMES = ("coarse", "full", "small")
+"""The operating-point grids of ``--grid`` (:func:`grid`)."""
+
+
+def grid(name: str) -> Grid:
+    """The grid of a ``--grid`` name.  The analysis (python-control, matplotlib) is imported here, not with the
+    command line, so that ``wallmo --version`` and every other command start fast."""
+    from .analysis import FULL_GRID, SMALL_GRID, Grid
+
+    return {"full": FULL_GRID, "coarse": Grid(n=3, payloads=(0.0, 65.0, 130.0)), "small": SMALL_GRID}[name]
 
 
 def _gains(args: argparse.Namespace) -> tuple[PIDGains, str]:
@@ -47,17 +58,20 @@ def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> 
 
 def _margins(args: argparse.Namespace) -> int:
     gains, label = _gains(args)
-    points = GRIDS[args.grid].points()
+    from .analysis import analyse
+
+    points = grid(args.grid).points()
     a = analyse(gains, args.step, points, step_limit=not args.no_step_limit)
     _report(a, f"Margins of {label}", Path(args.out), args.pm, args.gm)
     return 0 if a.meets(args.pm, args.gm) else 3
 
 
 def _tune(args: argparse.Namespace) -> int:
+    from .analysis import analyse
     from .tune import tune, write_gains
 
-    points = GRIDS[args.grid].points()
-    search = GRIDS["coarse"].points() if args.grid == "full" else None
+    points = grid(args.grid).points()
+    search = grid("coarse").points() if args.grid == "full" else None
     result = tune(args.step, points, args.pm, args.gm, search_points=search)
     comment = (
         f"PI gains tuned by `wallmo tune --step {args.step:g}` for PM >= {args.pm:g} deg, GM >= {args.gm:g} dB over "
@@ -76,7 +90,7 @@ def _tune(args: argparse.Namespace) -> int:
 
 def _common(p: argparse.ArgumentParser, step: float) -> None:
     p.add_argument("--step", type=positive, default=step, help=f"communication step h in s (default {step:g})")
-    p.add_argument("--grid", choices=sorted(GRIDS), default="full",
+    p.add_argument("--grid", choices=GRID_NAMES, default="full",
                    help="operating-point grid (full: 5x5x5 configurations x 7 payloads 0-130 kg)")
     p.add_argument("--pm", type=between(0.0, 180.0, "deg"), default=60.0, help="target phase margin, deg (default 60)")
     p.add_argument("--gm", type=between(0.0, math.inf, "dB"), default=10.0, help="target gain margin, dB (default 10)")

@@ -1,0 +1,168 @@
+"""Hostile, extreme and careless inputs: each is refused with one line that names it (exit 1, or 2 for a bad option
+value), before any work and without writing anything; or it runs with an honest verdict."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from harness.cli import main as wallmo
+from harness.files import MAX_INPUT_BYTES, read_text
+from harness.scenario import MAX_STEPS, Scenario, ScenarioError, shipped
+
+LIFT = shipped("lift").read_text()
+
+
+def _scenario(tmp_path: Path, text: str, name: str = "case.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _refused(
+    argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> str:
+    """Run ``wallmo argv`` in an empty folder: exit 1, one line on stderr, no traceback, nothing written."""
+    out = tmp_path / "work"
+    out.mkdir()
+    monkeypatch.chdir(out)
+    assert wallmo(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("wallmo: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    assert not list(out.iterdir()), "a refused command writes nothing"
+    return err
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (('name = "lift"', 'name = "../escaped"'), "name: '../escaped': use a plain file name"),
+        (('name = "lift"', 'name = "/abs"'), "use a plain file name"),
+        (('name = "lift"', 'name = "a/b"'), "use a plain file name"),
+        (("duration = 1.0", "duration = 1e5"),
+         f"is 2e+09 steps, more than the {MAX_STEPS} a run may have (about 1.8e+03 GB"),
+        (("duration = 1.0\nstep = 5e-5", "duration = 1e9\nstep = 1e-9"), "1e-09 s is too small for a duration of"),
+        (("step = 5e-5", "step = 5e-324"), "5e-324 s is too small for a duration of 1.0 s"),
+        (("h_int = 5e-5", "h_int = 1e-12"), "h_int = 1e-12 s makes 5e+07 integrator steps per communication step"),
+        (('[parameters]', '[parameters]\n"q_start[1]" = 5.0'), "conflicts with [start]"),
+    ],
+)  # fmt: skip
+def test_scenario_files_beyond_limits_or_escaping_are_refused(
+    edit: tuple[str, str],
+    message: str,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    assert edit[0] in LIFT
+    path = _scenario(tmp_path, LIFT.replace(*edit))
+    err = _refused(["run", str(path)], tmp_path, capsys, monkeypatch)
+    assert message in err
+    assert not (tmp_path / "escaped.csv").exists()
+
+
+def test_q_start_from_parameters_is_checked_against_the_joint_limits(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    text = LIFT.replace("[start]\nq = [0.6, 0.9, 0.9708]\n", "")
+    text = text.replace("[parameters]", '[parameters]\n"q_start[1]" = 5.0')
+    assert "[start]" not in text
+    err = _refused(["run", str(_scenario(tmp_path, text))], tmp_path, capsys, monkeypatch)
+    assert "parameters: q_start: joint 1" in err
+
+
+def test_force_lifts_the_step_limit(tmp_path: Path) -> None:
+    text = LIFT.replace("duration = 1.0", "duration = 60.0")
+    with pytest.raises(ScenarioError, match="or --force"):
+        Scenario.load(_scenario(tmp_path, text))
+    assert Scenario.load(_scenario(tmp_path, text), force=True).n_steps == 1_200_000
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: p.mkdir(), "is a folder, expected a file"),
+        (lambda p: os.symlink(p, p), "cannot be read: Too many levels of symbolic links"),
+        (lambda p: os.mkfifo(p), "not a regular file (a device, pipe or socket)"),
+        (lambda p: p.write_bytes(b"k" * (MAX_INPUT_BYTES + 1)),
+         f"more than the {MAX_INPUT_BYTES} an input file may have"),
+        (lambda p: p.write_bytes(b"\xff\xfekp = [1, 1, 1]\n"), "not UTF-8 text (byte 0)"),
+        (lambda p: p.write_text(""), "no gains in the file; a gains file sets at least one of kp, ki, kd"),
+        (lambda p: p.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n"), "nested too deeply"),
+        (lambda p: p.write_text("derivative_filter = 5e-324\n"), "must be at least 0.001 rad/s"),
+    ],
+)  # fmt: skip
+def test_gains_files_that_are_not_gains_files(
+    make: object, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    gains = tmp_path / "gains.toml"
+    make(gains)  # type: ignore[operator]
+    err = _refused(["run", "lift", "--gains", str(gains)], tmp_path, capsys, monkeypatch)
+    assert message in err
+
+
+def test_special_files_are_refused_without_reading_them() -> None:
+    with pytest.raises(ValueError, match="/dev/zero: not a regular file"):
+        read_text("/dev/zero")
+    with pytest.raises(ValueError, match="cannot be read: File name too long"):
+        read_text("x" * 5000)
+
+
+def test_joystick_csv_with_a_huge_field_or_a_bom(tmp_path: Path) -> None:
+    (tmp_path / "huge.csv").write_text("time,mode,alpha\n0," + "x" * 200_000 + ",0\n")
+    text = LIFT.replace('profile = { kind = "ramp", mode = "lift", t_start = 0.0, t_end = 0.3, alpha_end = 1.0 }',
+                        'profile = "huge.csv"')  # fmt: skip
+    assert "huge.csv" in text
+    with pytest.raises(ScenarioError, match=r"huge.csv line 2: not a CSV line: field larger than field limit"):
+        Scenario.load(_scenario(tmp_path, text))
+    (tmp_path / "bom.csv").write_bytes("\ufefftime,mode,alpha\n0,lift,0\n0.5,lift,1\n".encode())
+    bom = Scenario.load(_scenario(tmp_path, text.replace("huge.csv", "bom.csv"), "bom.toml"))
+    assert bom.joystick.profile.points[-1] == (0.5, "lift", 1.0)
+
+
+def test_a_large_parameter_table_is_checked_in_linear_time(tmp_path: Path) -> None:
+    """100 000 unknown keys: refused at the first, without a quadratic scan (it took over a minute)."""
+    import time
+
+    keys = "".join(f"p{k} = 1.0\n" for k in range(100_000))
+    path = _scenario(tmp_path, LIFT.replace("[parameters]", "[parameters]\n" + keys))
+    t0 = time.perf_counter()
+    with pytest.raises(ScenarioError, match="'p0': the FMU has no such parameter"):
+        Scenario.load(path)
+    assert time.perf_counter() - t0 < 30.0  # a loose bound on a regression from O(n) to O(n^2), not a benchmark
+
+
+def test_output_folder_that_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "taken").write_text("")
+    assert wallmo(["run", "lift", "--duration", "0.01", "--out", str(tmp_path / "taken"), "--quiet"]) == 1
+    assert f"--out {tmp_path / 'taken'}: is a file, not a folder" in capsys.readouterr().err
+
+
+def test_fmu_export_onto_the_installed_fmu_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    from harness.plant import fmu_path
+
+    assert wallmo(["fmu", "export", str(fmu_path())]) == 1
+    assert "that is the installed FMU itself" in capsys.readouterr().err
+
+
+def test_a_profile_after_the_run_warns(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = LIFT.replace("t_start = 0.0, t_end = 0.3", "t_start = 5.0, t_end = 5.3")
+    assert "t_start = 5.0" in text
+    code = wallmo(["run", str(_scenario(tmp_path, text)), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err
+    assert "the joystick stays at 0 for the whole run (1 s), so the path does not move" in err
+    # The arm held still and the operator asked for nothing: a pass by the verdict, now with the warning.
+    assert code == 0
+
+
+def test_zero_gains_fail_on_the_tracking_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """With zero PID gains the arm does not move: its distance to the path line stays 0, but it ends far from its
+    reference point, which the tracking error says and the verdict fails."""
+    gains = tmp_path / "zero.toml"
+    gains.write_text("kp = [0, 0, 0]\nki = [0, 0, 0]\nkd = [0, 0, 0]\n")
+    code = wallmo(["run", "lift", "--gains", str(gains), "--duration", "0.5", "--out", str(tmp_path), "--quiet"])
+    out = capsys.readouterr().out
+    assert code == 3 and "tracking: ends" in out
