@@ -65,6 +65,9 @@ class Operator:
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
             raise ValueError(f"operator family {self.family!r} is not one of {', '.join(FAMILIES)}")
+        for name in ("direction", "amplitude"):  # True == 1 in Python: a boolean would pass the range checks
+            if isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} = {getattr(self, name)!r} must be a number")
         if self.direction not in (1.0, -1.0):
             raise ValueError(f"direction = {self.direction!r} must be 1 or -1")
         if not 0.0 < self.amplitude <= 1.0:

@@ -725,9 +725,7 @@ def _inline_profiles() -> list[Any]:
             continue
         if value not in values:
             values.append(value)
-    return [
-        pytest.param(v, marks=pytest.mark.skip(reason="a placeholder file name")) if '"..."' in v else v for v in values
-    ]
+    return values
 
 
 @pytest.mark.parametrize("profile", _inline_profiles())

@@ -11,7 +11,8 @@ key).  Its cases are the base scenario with some fields changed:
   same file and seed give the same cases with the same package versions (recorded with the results);
   ``joint_box`` draws a start pose uniformly in the joint box shrunk by ``margin`` (a fraction of each range)
   and, with ``holdable = true``, only poses the arm can hold at rest at the case's parameters (payload included);
-  since that depends on the case, every case draws its own pose (PCG64 seeded with (``seed``, j, 1, grid index)).
+  every grid case of draw j draws its pose afresh from PCG64 seeded with (``seed``, j, 1), so grid cases with the
+  same parameters start from the same pose.
 
 An axis ``key`` is either a dotted scenario key (``step``, ``generator``, ``parameters.kf[1]``, ``start.q``,
 ``control.P``, ``control.pid.kp``, ...) or a *case key* (:data:`CASE_KEYS`), a knob that sets several scenario
@@ -206,7 +207,12 @@ class SweepSpec:
         distance = case.get("distance")
         if distance is None:
             target = data.get("target", {}).get("s")
-            distance = target[0] if isinstance(target, list) and len(target) == 1 else target
+            if isinstance(target, list) and len(target) != 1:
+                raise self._error(
+                    "case.distance", f"missing: the base scenario's target.s has {len(target)} entries; a case with a "
+                    "built stick has one segment, so give its distance",
+                )  # fmt: skip
+            distance = target[0] if isinstance(target, list) else target
         params = {k[len("operator.") :]: v for k, v in case.items() if k.startswith("operator.")}
         family = params.pop("family", None)
         if family is None:
