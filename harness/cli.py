@@ -447,6 +447,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(message: str) -> str:
+    """A message as one line: control characters from what the user typed (a key, a file name) escaped."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``wallmo`` command: one line on stderr for an error (``--debug``: the traceback)."""
     args = build_parser().parse_args(argv)
@@ -462,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FMUCallError, OSError, ValueError) as e:
         if args.debug:
             raise
-        print(f"wallmo: {e}", file=sys.stderr)
+        print(f"wallmo: {_one_line(str(e))}", file=sys.stderr)
         return EXIT_ERROR
 
 

@@ -126,8 +126,13 @@ class Operator:
 
     def profile(self, mode: str) -> PiecewiseLinear:
         """The stick in ``mode`` over the whole case, the rest included (alpha = 0 after the last point)."""
-        pts = self._points()
-        return PiecewiseLinear(mode=mode, points=tuple((t, a) for t, a in pts))
+        pts: list[tuple[float, float]] = []
+        for t, a in self._points():
+            # hold = 0 or gap = 0 puts two breakpoints of the same value at one time: one of them says it all.
+            if pts and t <= pts[-1][0] and a == pts[-1][1]:
+                continue
+            pts.append((t, a))
+        return PiecewiseLinear(mode=mode, points=tuple(pts))
 
     @property
     def duration(self) -> float:

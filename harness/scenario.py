@@ -195,7 +195,9 @@ class TomlTable:
         self.asked: dict[str, None] = {}  # an ordered set: finish() looks up every key of a large table
 
     def key(self, key: str) -> str:
-        return f"{self.prefix}{key}"
+        # A key as the user sees it; one that is empty or holds control characters is quoted, so that a message
+        # stays one readable line.
+        return f"{self.prefix}{key}" if key.isprintable() and key.strip() == key and key else f"{self.prefix}{key!r}"
 
     def error(self, key: str | None, message: str) -> ScenarioError:
         where = self.prefix.rstrip(".") if key is None else self.key(key)
