@@ -2,6 +2,7 @@
  * XML can never disagree with the code.  Usage: gen_model_description OUTPUT.xml
  * With --fmi3 it writes the FMI 3.0 model description of WallMo3 (arrays from variables3.c) and the FMI 3.0
  * sources/buildDescription.xml:  gen_model_description --fmi3 modelDescription.xml buildDescription.xml */
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -12,12 +13,16 @@
 typedef struct {
     const char *name, *causality, *variability, *initial, *start, *unit, *deps, *description;
     int is_real;
+    double min, max;                 /* infinite: no bound */
+    const char *min_text, *max_text; /* the table's digits, for the XML */
 } Row;
 
-#define WM_ROW_REAL(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
-    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 1},
-#define WM_ROW_BOOLEAN(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
-    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 0},
+#define WM_ROW_REAL(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, DEPS, \
+                    DESCRIPTION)                                                                               \
+    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 1, MIN, MAX, #MIN, #MAX},
+#define WM_ROW_BOOLEAN(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, DEPS, \
+                       DESCRIPTION)                                                                               \
+    {NAME, #CAUSALITY, #VARIABILITY, #INITIAL, #START, UNIT, DEPS, DESCRIPTION, 0, MIN, MAX, #MIN, #MAX},
 static const Row rows[] = {WM_REALS(WM_ROW_REAL) WM_BOOLEANS(WM_ROW_BOOLEAN)};
 
 static const struct {
@@ -91,6 +96,14 @@ static int has_start(const Row *r) {
     return strcmp(r->initial, "exact") == 0 || strcmp(r->initial, "approx") == 0 || strcmp(r->causality, "input") == 0;
 }
 
+/* min and max as the table writes them; FMI's bounds are inclusive, so an open end is given as its closed
+ * hull and the FMU's own check refuses the end itself (variables.h).  lo and hi are the rows the bounds come from:
+ * for an FMI 3.0 array, whose one min and max must hold for every element, the rows with the loosest bounds. */
+static void put_range(FILE *f, const Row *lo, const Row *hi) {
+    if (isfinite(lo->min)) fprintf(f, " min=\"%s\"", lo->min_text);
+    if (isfinite(hi->max)) fprintf(f, " max=\"%s\"", hi->max_text);
+}
+
 static int write_variables(FILE *f) {
     fputs("  <ModelVariables>\n", f);
     for (size_t i = 0; i < N_ROWS; i++) {
@@ -115,6 +128,7 @@ static int write_variables(FILE *f) {
             fputs("<Boolean", f);
         }
         if (has_start(r)) fprintf(f, " start=\"%s\"", r->start);
+        if (r->is_real) put_range(f, r, r);
         fputs("/>\n    </ScalarVariable>\n", f);
     }
     fputs("  </ModelVariables>\n", f);
@@ -230,6 +244,17 @@ static int write_variables3(FILE *f) {
             fputs(" start=\"", f);
             for (unsigned k = 0; k < v->count; k++) fprintf(f, "%s%s", k ? " " : "", rows[v->first + k].start);
             fputc('"', f);
+        }
+        if (r->is_real) {
+            /* q_min is [-pi, pi] rad for joints 1 and 3 and [0, 5] m for joint 2, so the array says [-pi, 5];
+             * the FMU checks each element against its own row. */
+            const Row *lo = r, *hi = r;
+            for (unsigned k = 1; k < v->count; k++) {
+                const Row *e = &rows[v->first + k];
+                if (e->min < lo->min) lo = e;
+                if (e->max > hi->max) hi = e;
+            }
+            put_range(f, lo, hi);
         }
         if (v->count > 1)
             fprintf(f, ">\n      <Dimension start=\"%u\"/>\n    </%s>\n", v->count, r->is_real ? "Float64" : "Boolean");

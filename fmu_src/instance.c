@@ -121,7 +121,7 @@ bool wmi_set_debug_logging(WmInstance *c, const char *function, bool logging_on,
 
 double *wmi_real_ptr(WmModel *m, unsigned row) {
     switch (row) {
-#define WM_REAL_CASE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, ...) \
+#define WM_REAL_CASE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, ...) \
     case ID: return &m->FIELD;
         WM_REALS(WM_REAL_CASE)
 #undef WM_REAL_CASE
@@ -131,7 +131,7 @@ double *wmi_real_ptr(WmModel *m, unsigned row) {
 
 bool *wmi_boolean_ptr(WmModel *m, unsigned row) {
     switch (row) {
-#define WM_BOOLEAN_CASE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, ...) \
+#define WM_BOOLEAN_CASE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, ...) \
     case ID: return &m->FIELD;
         WM_BOOLEANS(WM_BOOLEAN_CASE)
 #undef WM_BOOLEAN_CASE

@@ -3,13 +3,14 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "variables.h"
 
 void wm_set_defaults(WmModel *m) {
     memset(m, 0, sizeof *m);
-#define WM_SET_START(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
+#define WM_SET_START(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, ...) \
     m->FIELD = START;
     WM_REALS(WM_SET_START)
     WM_BOOLEANS(WM_SET_START)
@@ -166,50 +167,59 @@ void wm_initialize(WmModel *m) {
     wm_update_outputs(m);
 }
 
+/* The shortest %g that reads back as v: a value one ulp outside a bound must not print as the bound. */
+static void format_number(char *out, size_t size, double v) {
+    for (int digits = 6; digits < 17; digits++) {
+        snprintf(out, size, "%.*g", digits, v);
+        if (strtod(out, NULL) == v) return;
+    }
+    snprintf(out, size, "%.17g", v);
+}
+
+static bool in_range(double v, double min, double max, enum WmInterval interval) {
+    const bool above_min = interval == WM_INTERVAL_open_min ? v > min : v >= min;
+    const bool below_max = interval == WM_INTERVAL_open_max ? v < max : v <= max;
+    return above_min && below_max;
+}
+
+static void out_of_range(char *msg, size_t size, const char *name, double v, const char *min, const char *max,
+                         enum WmInterval interval, const char *unit) {
+    char value[32];
+    format_number(value, sizeof value, v);
+    snprintf(msg, size, "%s = %s is outside its range %c%s, %s%c%s%s", name, value,
+             interval == WM_INTERVAL_open_min ? '(' : '[', min, max, interval == WM_INTERVAL_open_max ? ')' : ']',
+             unit[0] ? " " : "", unit);
+}
+
 bool wm_check_parameters(const WmModel *m, char *msg, size_t size) {
     const WmParams *p = &m->p;
-#define WM_CHECK_FINITE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, UNIT, FIELD, DEPS, DESCRIPTION) \
-    if (!isfinite(m->FIELD)) {                                                                            \
-        snprintf(msg, size, "%s = %g is not a finite number", NAME, m->FIELD);                            \
-        return false;                                                                                     \
+#define WM_CHECK_FINITE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, ...) \
+    if (!isfinite(m->FIELD)) {                                                                                 \
+        snprintf(msg, size, "%s = %g is not a finite number", NAME, m->FIELD);                                 \
+        return false;                                                                                          \
     }
     WM_REALS(WM_CHECK_FINITE)
 #undef WM_CHECK_FINITE
-    const struct {
-        const char *name;
-        double value;
-        bool zero_allowed;
-    } positive[] = {{"m1", p->m1, false}, {"m2", p->m2, false}, {"m3", p->m3, false},
-                    {"m_payload", p->m_payload, true}, {"r1", p->r1, true}, {"r2", p->r2, true},
-                    {"h1", p->h1, true}, {"h2", p->h2, true}, {"w3", p->w3, true},
-                    {"d3", p->d3, true}, {"h3", p->h3, true}, {"h_int", p->h_int, false}};
-    for (size_t i = 0; i < sizeof positive / sizeof positive[0]; i++) {
-        const double v = positive[i].value;
-        if (v < 0.0 || (v == 0.0 && !positive[i].zero_allowed)) {
-            snprintf(msg, size, "%s = %g must be %s", positive[i].name, v,
-                     positive[i].zero_allowed ? "zero or positive" : "positive");
-            return false;
-        }
+    /* Row by row in the table's order, so that of several bad values the message names the first; rows other than
+     * parameters have no bounds and pass. */
+#define WM_CHECK_RANGE(ID, NAME, CAUSALITY, VARIABILITY, INITIAL, START, MIN, MAX, INTERVAL, UNIT, FIELD, ...) \
+    if (!in_range(m->FIELD, MIN, MAX, WM_INTERVAL_##INTERVAL)) {                                              \
+        out_of_range(msg, size, NAME, m->FIELD, #MIN, #MAX, WM_INTERVAL_##INTERVAL, UNIT);                   \
+        return false;                                                                                         \
     }
+    WM_REALS(WM_CHECK_RANGE)
+#undef WM_CHECK_RANGE
+    /* What no single range can say. */
     for (int i = 0; i < WM_NQ; i++) {
         if (!(p->q_min[i] < p->q_max[i])) {
             snprintf(msg, size, "q_min[%d] = %g must be below q_max[%d] = %g", i + 1, p->q_min[i], i + 1, p->q_max[i]);
             return false;
         }
+        /* Today's ranges (tau_min below 0, tau_max above) imply it; kept for when a range changes. */
         if (!(p->tau_min[i] < p->tau_max[i])) {
             snprintf(msg, size, "tau_min[%d] = %g must be below tau_max[%d] = %g", i + 1, p->tau_min[i], i + 1,
                      p->tau_max[i]);
             return false;
-        }
-        const struct {
-            const char *name;
-            double value;
-        } nonneg[] = {{"kf", p->kf[i]}, {"k_stop", p->k_stop[i]}, {"d_stop", p->d_stop[i]}};
-        for (size_t j = 0; j < sizeof nonneg / sizeof nonneg[0]; j++) {
-            if (nonneg[j].value < 0.0) {
-                snprintf(msg, size, "%s[%d] = %g must be zero or positive", nonneg[j].name, i + 1, nonneg[j].value);
-                return false;
-            }
         }
     }
     /* Joint 3 alone must have inertia, or M is singular. */

@@ -5,7 +5,7 @@
 #include <stdint.h>
 #include <stdio.h>
 
-/* The table as text: any change to a name, start value, unit or causality changes the instantiation token. */
+/* The table as text: any change to a name, start value, range, unit or causality changes the instantiation token. */
 #define WM_ROW_TEXT(...) #__VA_ARGS__,
 static const char *const table_rows[] = {WM_REALS(WM_ROW_TEXT) WM_BOOLEANS(WM_ROW_TEXT)};
 #undef WM_ROW_TEXT

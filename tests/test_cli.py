@@ -49,8 +49,8 @@ def test_fmi_versions_write_separate_files(tmp_path: Path) -> None:
         (["run", "lift", "--set", "q[1]=1"], "--set q[1]=1: q[1] is an output of the FMU, not a parameter"),
         (["run", "lift", "--set", "q_start[1]=0.5"], "the scenario sets the start in its [start] table"),
         (["run", "lift", "--set", "m_payload=-5"],
-         "--set m_payload=-5: the FMU refuses it: m_payload = -5 must be zero or positive (m_payload: Mass of the "
-         "glass panel carried by link 3, 0 to 130 kg)"),
+         "--set m_payload=-5: the FMU refuses it: m_payload = -5 is outside its range [0.0, 130.0] kg (m_payload: "
+         "Mass of the glass panel carried by link 3, 0 to 130 kg)"),
         (["compare", "lift", "--set", "m_payload=-5"], "--set m_payload=-5: the FMU refuses it"),
         (["run", "lift", "--set", "m_payload=nan"], "--set m_payload=nan: the value must be a finite number"),
         (["run", "lift", "--gains", "no_such_gains.toml"], "--gains no_such_gains.toml: no such file"),

@@ -838,18 +838,18 @@ def test_bad_call(case: Bad, new: Callable[..., Instance]) -> None:
 
 
 ABSURD = [
-    ("m1", -1.0, "m1 = -1 must be positive"),
-    ("m2", 0.0, "m2 = 0 must be positive"),
-    ("m_payload", -5.0, "m_payload = -5 must be zero or positive"),
-    ("r1", -0.1, "r1 = -0.1 must be zero or positive"),
+    ("m1", -1.0, "m1 = -1 is outside its range (0.0, 1000.0] kg"),
+    ("m2", 0.0, "m2 = 0 is outside its range (0.0, 1000.0] kg"),
+    ("m_payload", -5.0, "m_payload = -5 is outside its range [0.0, 130.0] kg"),
+    ("r1", -0.1, "r1 = -0.1 is outside its range [0.0, 10.0] m"),
     ("q_min[2]", 1.5, "q_min[2] = 1.5 must be below q_max[2] = 1.202"),
     ("q_max[1]", -0.2, "q_min[1] = -0.1016 must be below q_max[1] = -0.2"),
-    ("h_int", 0.0, "h_int = 0 must be positive"),
-    ("h_int", -1e-4, "h_int = -0.0001 must be positive"),
-    ("tau_min[3]", 500.0, "tau_min[3] = 500 must be below tau_max[3] = 412"),
-    ("tau_max[1]", -2000.0, "tau_min[1] = -1000 must be below tau_max[1] = -2000"),
-    ("kf[2]", -1.0, "kf[2] = -1 must be zero or positive"),
-    ("d_stop[3]", -1.0, "d_stop[3] = -1 must be zero or positive"),
+    ("h_int", 0.0, "h_int = 0 is outside its range [1.0e-7, 0.1] s"),
+    ("h_int", -1e-4, "h_int = -0.0001 is outside its range [1.0e-7, 0.1] s"),
+    ("tau_min[3]", 500.0, "tau_min[3] = 500 is outside its range [-1.0e5, 0.0) N.m"),
+    ("tau_max[1]", -2000.0, "tau_max[1] = -2000 is outside its range (0.0, 1.0e5] N.m"),
+    ("kf[2]", -1.0, "kf[2] = -1 is outside its range [0.0, 1.0e4] N.s/m"),
+    ("d_stop[3]", -1.0, "d_stop[3] = -1 is outside its range [0.0, 1.0e7] N.m.s/rad"),
 ]
 
 

@@ -1,7 +1,10 @@
-"""The FMU as other FMI tools see it: valid, simulable as CS and ME, rebuildable from its shipped sources."""
+"""The FMU as other FMI tools see it: valid, simulable as CS and ME, rebuildable from its shipped sources, with a
+range for every parameter that the FMU itself enforces."""
 
 from __future__ import annotations
 
+import math
+import re
 import shutil
 import subprocess
 import sys
@@ -10,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import simulate_fmu
+from fmpy import read_model_description, simulate_fmu
 from fmpy.model_description import ModelDescription
 from fmpy.validation import validate_fmu
 
 from harness import bench
 from harness.cli import main as wallmo
-from harness.plant import fmu_path
+from harness.plant import FMUCallError, Plant, fmu_path
 
 
 def test_validate_fmu_reports_no_problem(fmu_file: Path) -> None:
@@ -90,3 +93,56 @@ def test_benchmark_runs() -> None:
     assert "ns" in text and "us" in text and "closed loop" in text and len(text.splitlines()) == 17
     # the FMU-only replay and the generator replayed alone did the run's own work
     assert "(replay identical: yes)" in text and "(generator replay identical: yes)" in text
+
+
+# ---- parameter ranges: the MIN, MAX and INTERVAL columns of fmu_src/variables.h
+
+
+def _parameters(md: ModelDescription) -> list:
+    return [v for v in md.modelVariables if v.causality == "parameter"]
+
+
+def test_every_parameter_has_a_range_that_holds_its_start(model_description: ModelDescription) -> None:
+    """Both model descriptions give every parameter a min and a max with min <= start <= max; an FMI 3.0 array has
+    one min and max for all its elements, the loosest of its FMI 2.0 elements'.  Nothing else has a range (the FMU
+    clamps tau_cmd to the actuator bounds: a command beyond them is physics, not an invalid input)."""
+    md3 = read_model_description(str(fmu_path(3)))
+    for md in (model_description, md3):
+        for v in md.modelVariables:
+            if v.causality != "parameter":
+                assert v.min is None and v.max is None, (md.fmiVersion, v.name)
+                continue
+            assert v.min is not None and v.max is not None, (md.fmiVersion, v.name)
+            for start in v.start.split():
+                assert float(v.min) <= float(start) <= float(v.max), (md.fmiVersion, v.name, start)
+    elements = {v.name: v for v in _parameters(model_description)}
+    for v in _parameters(md3):
+        rows = [elements[n] for n in elements if n == v.name or n.startswith(f"{v.name}[")]
+        assert len(rows) == (int(v.dimensions[0].start) if v.dimensions else 1), v.name
+        assert float(v.min) == min(float(e.min) for e in rows), v.name
+        assert float(v.max) == max(float(e.max) for e in rows), v.name
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_a_start_value_outside_its_range_is_refused(fmi_version: int, model_description: ModelDescription) -> None:
+    """For each parameter, one ulp below its min and one ulp above its max: the FMU refuses to initialise, and its
+    message names the parameter, the value and the range as the FMI 2.0 model description gives it, with the unit
+    (for FMI 3.0 too, whose arrays carry only the loosest bounds of their elements: the FMU checks each element
+    against its own)."""
+    wrong = []
+    for v in _parameters(model_description):
+        unit = f" {v.unit}" if v.unit else ""
+        pattern = re.compile(
+            rf"invalid parameter: {re.escape(v.name)} = (\S+) is outside its range "
+            rf"[\[(]{re.escape(v.min)}, {re.escape(v.max)}[\])]{re.escape(unit)}$"
+        )
+        for value in (math.nextafter(float(v.min), -math.inf), math.nextafter(float(v.max), math.inf)):
+            try:
+                Plant(fmi_version=fmi_version, parameters={v.name: value}).close()
+            except FMUCallError as e:
+                found = pattern.search(str(e))
+                if not (found and float(found.group(1)) == value):
+                    wrong.append(f"{v.name} = {value!r}: {e}")
+            else:
+                wrong.append(f"{v.name} = {value!r} was accepted")
+    assert not wrong, "\n".join(wrong)

@@ -172,7 +172,9 @@ def test_a_move_past_joint_2s_range_has_no_time(lin: Linearizer) -> None:
 
 
 def test_a_payload_the_arm_cannot_hold_has_no_time(lin: Linearizer) -> None:
-    r = optimal_traversal(_case(payload=400.0), linearizer=lin)
+    # START holds up to the rated 130 kg (the most the FMU accepts) with Table 3's 1000 N m; not with half of it.
+    weak = {"m_payload": 130.0, "h_int": 5e-5, "tau_min[1]": -500.0, "tau_max[1]": 500.0}
+    r = optimal_traversal(_case(parameters=weak), linearizer=lin)
     assert math.isnan(r.time) and "cannot hold" in r.reason and "joint 1" in r.reason
 
 

@@ -98,7 +98,7 @@ def test_fmi2_is_the_default_and_steps_through_the_library_itself(plant: Plant, 
 def test_initialisation_error_carries_the_fmus_message() -> None:
     with pytest.raises(FMUCallError, match="fmi2EnterInitializationMode failed") as error:
         Plant(parameters={"m1": -1.0})
-    assert "invalid parameter: m1 = -1 must be positive" in str(error.value)
+    assert "invalid parameter: m1 = -1 is outside its range (0.0, 1000.0] kg" in str(error.value)
 
 
 def test_step_error_carries_the_fmus_message(plant: Plant) -> None:

@@ -178,7 +178,7 @@ def test_bad_input_and_bad_parameter_carry_the_fmus_message() -> None:
     assert "tau_cmd[1] = nan is not a finite number" in str(error.value)
     with pytest.raises(FMUCallError, match="fmi3EnterInitializationMode failed") as error:
         Plant(fmi_version=3, parameters={"m1": -1.0})
-    assert "invalid parameter: m1 = -1 must be positive" in str(error.value)
+    assert "invalid parameter: m1 = -1 is outside its range (0.0, 1000.0] kg" in str(error.value)
 
 
 def test_check_names_the_fmi3_function(plant3: Plant) -> None:

@@ -39,8 +39,8 @@ def test_a_target_beyond_the_joint_range_is_not_reachable(lift: Scenario) -> Non
     assert reachable(lift) is True
     far = lift.with_overrides(s_target=(3.0,))
     assert reachable(far) is False
-    heavy = lift.with_overrides(parameters={**lift.parameters, "m_payload": 400.0})
-    assert reachable(heavy) is False  # within the joint ranges, but joint 1 cannot hold 400 kg there
+    heavy = lift.with_overrides(parameters={**lift.parameters, "m_payload": 130.0})
+    assert reachable(heavy) is False  # within the joint ranges, but joint 1 cannot hold the rated 130 kg there
 
 
 def test_time_to_target_is_measured_on_the_tool(lift: Scenario) -> None:
