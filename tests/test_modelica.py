@@ -87,6 +87,9 @@ class Declaration:
     protected: bool
     boolean: bool
     description: str | None
+    min: tuple[float, ...] | None = None
+    """The min attribute per element (a scalar one, ``each min``, repeated); None without one."""
+    max: tuple[float, ...] | None = None
 
     def elements(self) -> list[str]:
         """The scalar names of the component (see :func:`element_names`)."""
@@ -119,6 +122,31 @@ def _tag(value: Any) -> str:
     return value if isinstance(value, str) else next(iter(value))
 
 
+def _literal(expr: Any) -> float | list | None:
+    """The value of a flat-IR expression made of number literals, unary minus and arrays; None for anything
+    else."""
+    kind = _tag(expr)
+    if kind == "Literal":
+        value = expr["Literal"]["value"]
+        return float(next(iter(value.values()))) if _tag(value) in ("Integer", "Real") else None
+    if kind == "Unary" and expr["Unary"]["op"] == "Minus":
+        inner = _literal(expr["Unary"]["rhs"])
+        return -inner if isinstance(inner, float) else None
+    if kind == "Array":
+        elements = [_literal(e) for e in expr["Array"]["elements"]]
+        return elements if all(isinstance(e, float) for e in elements) else None
+    return None
+
+
+def _bound(expr: Any, dims: Sequence[int]) -> tuple[float, ...] | None:
+    """A min or max attribute per element of a scalar or vector component."""
+    value = None if expr is None else _literal(expr)
+    if value is None:
+        return None
+    n = dims[0] if dims else 1
+    return tuple(value) if isinstance(value, list) else (value,) * n
+
+
 def declarations(model: rumoca.Model) -> dict[str, Declaration]:
     """The components of a compiled model, from rumoca's flat IR, keyed by (dotted) name."""
     flat = model.to_dict("flat")
@@ -138,6 +166,8 @@ def declarations(model: rumoca.Model) -> dict[str, Declaration]:
             protected=bool(v["is_protected"]),
             boolean=nominal_type == boolean_type,
             description=v["description"],
+            min=_bound(v.get("min"), v["dims"]),
+            max=_bound(v.get("max"), v["dims"]),
         )
     return result
 
@@ -477,6 +507,17 @@ def test_arm_has_the_fmu_defaults() -> None:
         fmu_values = dict(zip(calculated, f.getReal(vrs(*calculated)), strict=True))
     for name in calculated:
         assert values[name] == pytest.approx(fmu_values[name], rel=1e-15, abs=0), name
+
+
+def test_arm_has_the_fmu_ranges() -> None:
+    """Every parameter has the FMU's min and max (fmu_src/variables.h), element by element."""
+    fmu = {v.name: v for v in model_description().modelVariables if v.causality == "parameter"}
+    for d in arm_declarations().values():
+        if d.variability != "parameter" or d.final or d.protected:
+            continue
+        assert d.min is not None and d.max is not None, d.name
+        for element, lo, hi in zip(d.elements(), d.min, d.max, strict=True):
+            assert (lo, hi) == (float(fmu[element].min), float(fmu[element].max)), element
 
 
 def test_arm_has_the_fmu_descriptions() -> None:

@@ -1,57 +1,67 @@
 within WallMo;
 model Arm "WallMo arm: revolute q1, prismatic q2, revolute q3, with actuator clamp and end stops"
 
+  // min and max are the FMU's ranges (fmu_src/variables.h); where the FMU's range is open, a mass (0, 1000] or
+  // an actuator bound [-1e5, 0) or (0, 1e5], the FMU refuses the end too.
   // Geometry (Table 2)
-  parameter Real a2(unit = "m") = 0.152 "Offset a2 of Table 1 (Table 2)";
-  parameter Real delta_x(unit = "m") = 0.2262
+  parameter Real a2(unit = "m", min = 0, max = 10) = 0.152 "Offset a2 of Table 1 (Table 2)";
+  parameter Real delta_x(unit = "m", min = -10, max = 10) = 0.2262
     "Tool offset along x3, displacement of the panel (Table 2)";
-  parameter Real delta_y(unit = "m") = 1.0
+  parameter Real delta_y(unit = "m", min = 0, max = 10) = 1.0
     "Tool offset along y3, elevation of the panel (Table 2)";
 
   // Bodies (Table 4)
-  parameter Real m1(unit = "kg") = 9.0 "Mass of link 1 (Table 4)";
-  parameter Real m2(unit = "kg") = 9.0 "Mass of link 2 (Table 4)";
-  parameter Real m3(unit = "kg") = 10.0
+  parameter Real m1(unit = "kg", min = 0, max = 1000) = 9.0 "Mass of link 1 (Table 4)";
+  parameter Real m2(unit = "kg", min = 0, max = 1000) = 9.0 "Mass of link 2 (Table 4)";
+  parameter Real m3(unit = "kg", min = 0, max = 1000) = 10.0
     "Mass of link 3 without the glass (Table 4 gives 90 kg with glass)";
-  parameter Real m_payload(unit = "kg") = 80.0
+  parameter Real m_payload(unit = "kg", min = 0, max = 130) = 80.0
     "Mass of the glass panel carried by link 3, 0 to 130 kg";
-  parameter Real r1(unit = "m") = 0.217 "Radius of link 1 (Table 4)";
-  parameter Real r2(unit = "m") = 0.192 "Radius of link 2 (Table 4)";
-  parameter Real h1(unit = "m") = 0.627 "Height of link 1 (Table 4)";
-  parameter Real h2(unit = "m") = 0.5 "Height of link 2 (Table 4)";
-  parameter Real w3(unit = "m") = 0.5 "Width of link 3 (Table 4)";
-  parameter Real d3(unit = "m") = 0.15 "Depth of link 3 (Table 4)";
-  parameter Real h3(unit = "m") = 1.0 "Height of link 3 (Table 4)";
-  parameter Real lc1(unit = "m") = 0.3135
+  parameter Real r1(unit = "m", min = 0, max = 10) = 0.217 "Radius of link 1 (Table 4)";
+  parameter Real r2(unit = "m", min = 0, max = 10) = 0.192 "Radius of link 2 (Table 4)";
+  parameter Real h1(unit = "m", min = 0, max = 10) = 0.627 "Height of link 1 (Table 4)";
+  parameter Real h2(unit = "m", min = 0, max = 10) = 0.5 "Height of link 2 (Table 4)";
+  parameter Real w3(unit = "m", min = 0, max = 10) = 0.5 "Width of link 3 (Table 4)";
+  parameter Real d3(unit = "m", min = 0, max = 10) = 0.15 "Depth of link 3 (Table 4)";
+  parameter Real h3(unit = "m", min = 0, max = 10) = 1.0 "Height of link 3 (Table 4)";
+  parameter Real lc1(unit = "m", min = 0, max = 10) = 0.3135
     "Centre of mass of link 1 along y1 (Table 4: h1/2)";
-  parameter Real lc2(unit = "m") = 0.25
+  parameter Real lc2(unit = "m", min = 0, max = 10) = 0.25
     "Centre of mass of link 2 along z2 from frame 2 (Table 4: h2/2)";
-  parameter Real lc3(unit = "m") = 0.6666666666666666
+  parameter Real lc3(unit = "m", min = 0, max = 10) = 0.6666666666666666
     "Centre of mass of link 3 along y3 (Table 4: 2 h3/3)";
-  parameter Real kf[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}) = {2.0, 2.0, 0.6}
+  parameter Real kf[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}, each min = 0, each max = 1e4) = {2.0, 2.0, 0.6}
     "Viscous friction of joint i (Table 4)";
-  parameter Real g(unit = "m/s2") = 9.81 "Gravity, acting along -y of the base frame";
+  parameter Real g(unit = "m/s2", min = 0, max = 20) = 9.81 "Gravity, acting along -y of the base frame";
 
   // Joint limits and actuator bounds (Table 3)
-  parameter Real q_min[3](unit = {"rad", "m", "rad"}) = {-0.1016, 0.702, 0.0}
+  parameter Real q_min[3](unit = {"rad", "m", "rad"},
+    min = {-3.141592653589793, 0, -3.141592653589793}, max = {3.141592653589793, 5, 3.141592653589793})
+    = {-0.1016, 0.702, 0.0}
     "Lower limit of joint i (Table 3)";
-  parameter Real q_max[3](unit = {"rad", "m", "rad"}) = {1.3216, 1.202, 1.5707963267948966}
+  parameter Real q_max[3](unit = {"rad", "m", "rad"},
+    min = {-3.141592653589793, 0, -3.141592653589793}, max = {3.141592653589793, 5, 3.141592653589793})
+    = {1.3216, 1.202, 1.5707963267948966}
     "Upper limit of joint i (Table 3)";
-  parameter Real tau_min[3](unit = {"N.m", "N", "N.m"}) = {-1000.0, -3600.0, -412.0}
+  parameter Real tau_min[3](unit = {"N.m", "N", "N.m"}, each min = -1e5, each max = 0) = {-1000.0, -3600.0, -412.0}
     "Lower actuator bound of joint i (Table 3)";
-  parameter Real tau_max[3](unit = {"N.m", "N", "N.m"}) = {1000.0, 3600.0, 412.0}
+  parameter Real tau_max[3](unit = {"N.m", "N", "N.m"}, each min = 0, each max = 1e5) = {1000.0, 3600.0, 412.0}
     "Upper actuator bound of joint i (Table 3)";
 
   // End stops
-  parameter Real k_stop[3](unit = {"N.m/rad", "N/m", "N.m/rad"}) = {1.0e6, 1.0e6, 1.0e6}
+  parameter Real k_stop[3](unit = {"N.m/rad", "N/m", "N.m/rad"}, each min = 0, each max = 1e9) = {1.0e6, 1.0e6, 1.0e6}
     "End-stop stiffness of joint i";
-  parameter Real d_stop[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}) = {1.0e4, 1.0e4, 1.0e4}
+  parameter Real d_stop[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}, each min = 0, each max = 1e7)
+    = {1.0e4, 1.0e4, 1.0e4}
     "End-stop damping of joint i";
 
   // Initial state
-  parameter Real q_start[3](unit = {"rad", "m", "rad"}) = {0.6, 0.9, 0.9707963267948966}
+  parameter Real q_start[3](unit = {"rad", "m", "rad"},
+    min = {-3.141592653589793, 0, -3.141592653589793}, max = {3.141592653589793, 5, 3.141592653589793})
+    = {0.6, 0.9, 0.9707963267948966}
     "Initial position of joint i";
-  parameter Real qd_start[3](unit = {"rad/s", "m/s", "rad/s"}) = {0.0, 0.0, 0.0}
+  parameter Real qd_start[3](unit = {"rad/s", "m/s", "rad/s"},
+    min = {-10, -5, -10}, max = {10, 5, 10}) = {0.0, 0.0, 0.0}
     "Initial velocity of joint i";
 
   // Calculated parameters: the inertias of Table 4 about the centres of mass, axis z0
