@@ -84,7 +84,8 @@ def test_fmpy_compile_rebuilds_from_shipped_sources(fmi_version: int, binary: st
 def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path) -> None:
     assert wallmo(["fmu", "export", str(tmp_path)]) == 0
     assert (tmp_path / "WallMo.fmu").read_bytes() == fmu_file.read_bytes()
-    assert wallmo(["fmu", "export", str(tmp_path / "wrong.zip")]) == 2
+    # Bad input (a path that is neither a .fmu file nor a folder), not a usage error.
+    assert wallmo(["fmu", "export", str(tmp_path / "wrong.zip")]) == 1
 
 
 def test_benchmark_runs() -> None:

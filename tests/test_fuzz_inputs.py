@@ -172,13 +172,11 @@ def test_mutated_scenarios_give_a_clean_error_or_a_valid_run(case: tuple[str, st
     check_run(_capped(case[1]), folder)
 
 
-@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(case=mutated(SWEEPS))
-def test_mutated_sweeps_parse_or_give_a_clean_error(case: tuple[str, str], folder: Path) -> None:
-    """Every case of a mutated sweep is built and parsed as a scenario (what `wallmo sweep` does before any run),
-    or the file is refused with one line.  Running the cases is the scenario test's job."""
+def check_sweep(text: str, folder: Path) -> None:
+    """Every case of a sweep text is built and parsed as a scenario (what `wallmo sweep` does before any run), or
+    the file is refused with one line.  Running the cases is the scenario test's job."""
     path = folder / "fuzzed_sweep.toml"
-    path.write_text(case[1], encoding="utf-8", errors="surrogatepass")
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
     try:
         spec = load_sweep(path)
         if spec.count() <= 600:  # building 100 000 cases is allowed but not cheap
@@ -187,7 +185,16 @@ def test_mutated_sweeps_parse_or_give_a_clean_error(case: tuple[str, str], folde
         assert "\n" not in str(e) and str(e), repr(e)
 
 
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(case=mutated(SWEEPS))
+def test_mutated_sweeps_parse_or_give_a_clean_error(case: tuple[str, str], folder: Path) -> None:
+    check_sweep(case[1], folder)
+
+
 @pytest.mark.parametrize("path", sorted(CORPUS.glob("*.toml")), ids=lambda p: p.name)
 def test_fuzz_regressions(path: Path, folder: Path) -> None:
-    """The inputs the fuzzing found, each once a traceback, a hang or a wrong exit."""
-    check_run(_capped(path.read_text()), folder)
+    """The inputs the fuzzing found, each once a traceback, a hang or a wrong exit (``*.sweep.toml``: sweep files)."""
+    if path.name.endswith(".sweep.toml"):
+        check_sweep(path.read_text(), folder)
+    else:
+        check_run(_capped(path.read_text()), folder)

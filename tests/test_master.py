@@ -206,7 +206,7 @@ def test_csv_round_trip(short_run: Recording, tmp_path: Path) -> None:
         rows = list(csv.reader(f))
     assert rows[0][:4] == ["t [s]", "mode", "alpha", "s [m|rad]"]
     assert rows[0][COLUMNS.index("q2")] == "q2 [m]" and rows[0][COLUMNS.index("tau1")] == "tau1 [N.m]"
-    assert rows[0][-2:] == ["deviation [m]", "orientation_error [rad]"]
+    assert rows[0][-3:] == ["deviation [m]", "orientation_error [rad]", "tracking_error [m]"]
     assert len(rows) == len(short_run) + 2  # the header, a row per step and the end row
     mode_col = COLUMNS.index("mode")
     for k in (0, 1, 199, len(short_run) - 1):
@@ -214,7 +214,7 @@ def test_csv_round_trip(short_run: Recording, tmp_path: Path) -> None:
         assert row[mode_col] == "lift"
         values = [MODES.index(v) if j == mode_col else float(v) for j, v in enumerate(row)]
         assert values[: len(COLUMNS)] == short_run.data[k].tolist()
-        assert values[-2:] == [short_run.deviation[k], short_run.orientation_error[k]]
+        assert values[-3:] == [short_run.deviation[k], short_run.orientation_error[k], short_run.tracking_error[k]]
     columns = read_csv(path)
     assert set(columns) == set(CSV_COLUMNS)
     assert columns["t"][-1] == pytest.approx(len(short_run) * (short_run["t"][1] - short_run["t"][0]), rel=1e-12)
