@@ -24,6 +24,7 @@ from .scenario import (
     did_you_mean,
     installed_model_description,
     list_shipped,
+    range_error,
     read_gains,
     shipped,
     with_parameters,
@@ -103,6 +104,9 @@ def _check_set_names(md: ModelDescription, sets: dict[str, float], start_given: 
         if var.causality != "parameter":
             article = "an" if var.causality[0] in "aeiou" else "a"
             raise ScenarioError(f"{given}: {name} is {article} {var.causality} of the FMU, not a parameter")
+        outside = range_error(var, value)
+        if outside:
+            raise ScenarioError(f"{given}: {outside} ({name}: {var.description})")
         if name.startswith("q_start[") and start_given:
             raise ScenarioError(f"{given}: the scenario sets the start in its [start] table; change it there")
 

@@ -92,6 +92,7 @@ __all__ = [
     "TomlTable",
     "installed_model_description",
     "list_shipped",
+    "range_error",
     "read_gains",
     "read_toml",
     "shipped",
@@ -163,6 +164,17 @@ def with_parameters(md: ModelDescription, parameters: Mapping[str, float]) -> Mo
         if v.name in parameters:
             v.start = repr(float(parameters[v.name]))
     return out
+
+
+def range_error(var: Any, value: float) -> str:
+    """Why ``value`` is outside the FMU variable's [min, max] (its model description's bounds), or ``""``.  The FMU
+    checks the same bounds, and whether an end is open, when it initialises; reading them here refuses a bad value
+    before any work, a sweep's before any case runs."""
+    lo = float(var.min) if var.min is not None else -math.inf
+    hi = float(var.max) if var.max is not None else math.inf
+    if lo <= value <= hi:
+        return ""
+    return f"{value:g} is outside the FMU's range [{lo:g}, {hi:g}]{f' {var.unit}' if var.unit else ''}"
 
 
 def _is_number(value: object) -> bool:
@@ -696,6 +708,9 @@ class Scenario:
                 raise self._error("parameters", f"{name!r}: the FMU has no such parameter")
             if var.causality != "parameter":
                 raise self._error("parameters", f"{name!r} is a {var.causality} of the FMU, not a settable parameter")
+            outside = range_error(var, self.parameters[name])
+            if outside:
+                raise self._error("parameters", f"{name!r}: {outside}")
         self.start_joints(md)
 
     def resolved_model_description(self, model_description: ModelDescription | None = None) -> ModelDescription:

@@ -49,9 +49,13 @@ def test_fmi_versions_write_separate_files(tmp_path: Path) -> None:
         (["run", "lift", "--set", "q[1]=1"], "--set q[1]=1: q[1] is an output of the FMU, not a parameter"),
         (["run", "lift", "--set", "q_start[1]=0.5"], "the scenario sets the start in its [start] table"),
         (["run", "lift", "--set", "m_payload=-5"],
-         "--set m_payload=-5: the FMU refuses it: m_payload = -5 is outside its range [0.0, 130.0] kg (m_payload: "
-         "Mass of the glass panel carried by link 3, 0 to 130 kg)"),
-        (["compare", "lift", "--set", "m_payload=-5"], "--set m_payload=-5: the FMU refuses it"),
+         "--set m_payload=-5: -5 is outside the FMU's range [0, 130] kg (m_payload: Mass of the glass panel carried "
+         "by link 3, 0 to 130 kg)"),
+        (["compare", "lift", "--set", "m_payload=131"], "--set m_payload=131: 131 is outside the FMU's range"),
+        # An open end of a range is known to the FMU only: its own check names it.
+        (["run", "lift", "--set", "tau_max[1]=0"],
+         "--set tau_max[1]=0: the FMU refuses it: tau_max[1] = 0 is outside its range (0.0, 1.0e5] N.m"),
+        (["run", "lift", "--set", "g=1e6"], "--set g=1e+06: 1e+06 is outside the FMU's range [0, 20] m/s2"),
         (["run", "lift", "--set", "m_payload=nan"], "--set m_payload=nan: the value must be a finite number"),
         (["run", "lift", "--gains", "no_such_gains.toml"], "--gains no_such_gains.toml: no such file"),
         (["run", "lift", "--step", "3e-5"], "--step 3e-05: the duration 1 s is not a whole number of steps of 3e-05 s"),

@@ -68,7 +68,8 @@ def test_q_start_from_parameters_is_checked_against_the_joint_limits(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     text = LIFT.replace("[start]\nq = [0.6, 0.9, 0.9708]\n", "")
-    text = text.replace("[parameters]", '[parameters]\n"q_start[1]" = 5.0')
+    # 2 rad is inside the FMU's range of q_start[1] ([-pi, pi]) but beyond joint 1's upper limit, 1.3216 rad.
+    text = text.replace("[parameters]", '[parameters]\n"q_start[1]" = 2.0')
     assert "[start]" not in text
     err = _refused(["run", str(_scenario(tmp_path, text))], tmp_path, capsys, monkeypatch)
     assert "parameters: q_start: joint 1" in err
@@ -166,3 +167,18 @@ def test_zero_gains_fail_on_the_tracking_error(tmp_path: Path, capsys: pytest.Ca
     code = wallmo(["run", "lift", "--gains", str(gains), "--duration", "0.5", "--out", str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
     assert code == 3 and "tracking: ends" in out
+
+
+@pytest.mark.parametrize(
+    ("parameter", "message"),
+    [
+        ('"qd_start[1]" = 1000.0', "'qd_start[1]': 1000 is outside the FMU's range [-10, 10] rad/s"),
+        ("delta_y = 1e300", "'delta_y': 1e+300 is outside the FMU's range [0, 10] m"),
+        ("a2 = -5.0", "'a2': -5 is outside the FMU's range [0, 10] m"),
+        ("g = 1e6", "'g': 1e+06 is outside the FMU's range [0, 20] m/s2"),
+    ],
+)
+def test_parameters_outside_the_fmus_ranges_are_refused_before_any_work(parameter: str, message: str) -> None:
+    """The ranges are the FMU's model description's min and max: a sweep's cases are refused before any runs."""
+    with pytest.raises(ScenarioError, match="parameters: " + message.replace("[", r"\[").replace("+", r"\+")):
+        Scenario.loads(LIFT.replace("[parameters]", f"[parameters]\n{parameter}"), source="case")

@@ -283,20 +283,24 @@ def test_another_sweep_is_not_resumed_into_a_folder(tmp_path: Path, smoke_two_wo
 
 
 def test_failing_and_hung_cases_are_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None:
-    """A case the FMU refuses (negative glass mass) is an error row, one over its time limit a timeout row; the
-    others run, and the exit code says the sweep did not pass."""
+    """A case the FMU refuses when it initialises (an actuator bound of 0: the open end of the range, which only the
+    FMU checks) is an error row, one over its time limit a timeout row; the others run, and the exit code says the
+    sweep did not pass.  A value outside the model description's range is refused before any case runs."""
+    outside = _sweep(tmp_path, 'name = "outside"\nbase = "lift"\n[[axis]]\nkey = "payload"\nvalues = [-5.0, 80.0]\n')
+    with pytest.raises(ScenarioError, match=r"case_00000.*parameters: 'm_payload': -5 is outside the FMU's range"):
+        check_cases(load_sweep(outside))
     path = _sweep(tmp_path, """
 name = "faults"
 base = "lift"
 [[axis]]
-key = "payload"
-values = [-5.0, 80.0]
+key = "parameters.tau_max[1]"
+values = [0.0, 1000.0]
 """)
     out = tmp_path / "out"
     assert wallmo(["sweep", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 3
     rows = _rows(out)
     assert [r["status"] for r in rows] == ["error", "ok"]
-    assert "FMUCallError" in rows[0]["message"] and "m_payload" in rows[0]["message"]
+    assert "FMUCallError" in rows[0]["message"] and "tau_max[1] = 0 is outside its range" in rows[0]["message"]
     assert rows[1]["passed"] == "true"
     out2 = tmp_path / "out2"
     assert wallmo(["sweep", str(path), "--out", str(out2), "--workers", "2", "--timeout", "0.05", "--quiet"]) == 3
