@@ -18,6 +18,7 @@ from typing import Any
 
 from fmpy import read_model_description
 
+from ..files import replacing
 from ..plant import fmu_path
 from .engines import dask_client, run_dask, run_local
 from .results import ResultsFile
@@ -151,9 +152,8 @@ def _write_cases(folder: Path, cases: list[Any]) -> None:
         data["description"] = "; ".join(f"{k} = {v}" for k, v in case.axes.items())
         _absolute_files(data, Path(case.base_dir))
         path = folder / f"{case.name}.toml"
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(tomli_w.dumps(data), encoding="utf-8")
-        os.replace(tmp, path)
+        with replacing(path) as tmp:
+            tmp.write_text(tomli_w.dumps(data), encoding="utf-8")
 
 
 def _absolute_files(data: dict[str, Any], base: Path) -> None:

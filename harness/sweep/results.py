@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..files import replacing
 from ..scenario import ScenarioError
 
 __all__ = ["ResultsFile", "format_value", "parse_value"]
@@ -86,9 +87,8 @@ class ResultsFile:
                     "give another --out, or remove the folder to start again"
                 )
         else:
-            tmp = manifest.with_suffix(".tmp")
-            tmp.write_text(json.dumps(mine, indent=1), encoding="utf-8")
-            os.replace(tmp, manifest)
+            with replacing(manifest) as tmp:
+                tmp.write_text(json.dumps(mine, indent=1), encoding="utf-8")
         done: dict[int, dict[str, str]] = {}
         path = folder / RESULTS
         if path.is_file():
@@ -106,7 +106,8 @@ class ResultsFile:
                 done[int(fields[0])] = dict(zip(columns, fields, strict=True))
                 good.append(line)
             if len(good) != len(lines) or text != "".join(good):
-                path.write_text("".join(good), encoding="utf-8")
+                with replacing(path) as tmp:
+                    tmp.write_text("".join(good), encoding="utf-8")
         results = cls(folder, columns, done)
         results._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
         if os.fstat(results._fd).st_size == 0:
@@ -133,15 +134,13 @@ class ResultsFile:
     def finish(self) -> None:
         """Rewrite the file in case order (atomically) and close it."""
         self.close()
-        tmp = self.path.with_suffix(".tmp")
-        with tmp.open("w", newline="", encoding="utf-8") as f:
+        with replacing(self.path) as tmp, tmp.open("w", newline="", encoding="utf-8") as f:
             w = csv.writer(f, lineterminator="\n")
             w.writerow(self.columns)
             for k in sorted(self.done):
                 w.writerow([self.done[k][c] for c in self.columns])
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, self.path)
 
 
 def rows_equal(a: Mapping[str, str], b: Mapping[str, str], ignore: tuple[str, ...] = ("wall_time",)) -> bool:

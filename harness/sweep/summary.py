@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..files import replacing
 from ..verdict import ACCURACY
 from .results import finite
 
@@ -120,7 +121,8 @@ def write_summary(
     if ok:
         lines += ["", "Plots: `deviation_by_axis.png`, `joint_box.png`.", ""]
     text = "\n".join(lines)
-    (folder / "summary.md").write_text(text, encoding="utf-8")
+    with replacing(folder / "summary.md") as tmp:
+        tmp.write_text(text, encoding="utf-8")
     return text
 
 
@@ -228,7 +230,8 @@ def write_plots(folder: Path, rows: Sequence[Mapping[str, str]], axis_keys: Sequ
     fig.suptitle(f"path deviation per case ({len(ok)} cases, {int(failed.sum())} failed)")
     fig.tight_layout()
     path = folder / "deviation_by_axis.png"
-    fig.savefig(path, dpi=110)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     written.append(path)
 
@@ -247,7 +250,8 @@ def write_plots(folder: Path, rows: Sequence[Mapping[str, str]], axis_keys: Sequ
     axes2[0].legend(fontsize=7)
     fig.suptitle("start poses over the joint box (failed cases circled)")
     path = folder / "joint_box.png"
-    fig.savefig(path, dpi=110)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     written.append(path)
     return written
