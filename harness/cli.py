@@ -164,6 +164,13 @@ def _scenario(
         scenario = scenario.with_overrides(**overrides)
         scenario.check_fmu()
     _check_values(scenario, parsed)
+    if not force:
+        from .tuning.stable_step import StepLimits
+
+        why = StepLimits().refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
+        if why:
+            given = f"--step {step:g}" if step is not None else f"{scenario.source}: step"
+            raise ScenarioError(f"{given}: {why}; or --force to run it anyway")
     return scenario
 
 
@@ -354,7 +361,8 @@ def _add_set(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--force", action="store_true",
-        help=f"run beyond the resource limits ({MAX_STEPS} steps, {MAX_SUBSTEPS} integrator steps per step)",
+        help=f"run what would be refused: beyond the resource limits ({MAX_STEPS} steps, {MAX_SUBSTEPS} integrator "
+        "steps per step) or at a step above the gains' largest stable step",
     )  # fmt: skip
 
 

@@ -33,7 +33,7 @@ from harness.sweep.spec import check_cases, list_shipped_sweeps, load_sweep, shi
 
 MAX_SIM_TIME = 0.1
 """Simulated seconds a fuzzed run may take at most (longer durations are cut to it)."""
-MIN_STEP = 1e-4
+MIN_STEP = 5e-5
 """The smallest communication step a fuzzed run takes (smaller ones are raised to it)."""
 EXAMPLES = int(os.environ.get("WALLMO_FUZZ_EXAMPLES", "30"))
 CORPUS = Path(__file__).parent / "data" / "fuzz"

@@ -164,9 +164,11 @@ def test_zero_gains_fail_on_the_tracking_error(tmp_path: Path, capsys: pytest.Ca
     reference point, which the tracking error says and the verdict fails."""
     gains = tmp_path / "zero.toml"
     gains.write_text("kp = [0, 0, 0]\nki = [0, 0, 0]\nkd = [0, 0, 0]\n")
-    code = wallmo(["run", "lift", "--gains", str(gains), "--duration", "0.5", "--out", str(tmp_path), "--quiet"])
-    out = capsys.readouterr().out
-    assert code == 3 and "tracking: ends" in out
+    argv = ["run", "lift", "--gains", str(gains), "--duration", "0.5", "--out", str(tmp_path), "--quiet"]
+    assert wallmo(argv) == 1  # no feedback: no step at which the loop is stable
+    assert "its gains do not stabilise the loop at any step" in capsys.readouterr().err
+    assert wallmo([*argv, "--force"]) == 3
+    assert "tracking: ends" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
@@ -182,3 +184,27 @@ def test_parameters_outside_the_fmus_ranges_are_refused_before_any_work(paramete
     """The ranges are the FMU's model description's min and max: a sweep's cases are refused before any runs."""
     with pytest.raises(ScenarioError, match="parameters: " + message.replace("[", r"\[").replace("+", r"\+")):
         Scenario.loads(LIFT.replace("[parameters]", f"[parameters]\n{parameter}"), source="case")
+
+
+def test_a_step_above_the_gains_stable_step_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The default gains are stable up to 5.4e-5 s (docs/tuning.md): at 1 ms the run would diverge (2310 mm), so it
+    is refused with the figure; --force runs it, and the verdict fails it."""
+    argv = ["run", "lift", "--step", "1e-3", "--out", str(tmp_path / "o"), "--quiet"]
+    assert wallmo(argv) == 1
+    err = capsys.readouterr().err
+    assert "--step 0.001: the step 0.001 s is above the largest stable step of its gains, 5.4e-05 s" in err
+    assert not (tmp_path / "o").exists()
+    assert wallmo([*argv, "--force"]) == 3
+    assert "runaway" in capsys.readouterr().out
+
+
+def test_a_sweep_case_above_its_stable_step_is_refused_before_any_runs(tmp_path: Path) -> None:
+    from harness.sweep.spec import check_cases, load_sweep
+    from harness.tuning.stable_step import StepLimits
+
+    path = tmp_path / "steps.toml"
+    path.write_text('name = "steps"\nbase = "lift"\n[[axis]]\nkey = "step"\nvalues = [5e-5, 1e-3]\n')
+    spec = load_sweep(path)
+    assert len(check_cases(spec)) == 2  # parsing alone accepts both
+    with pytest.raises(ScenarioError, match=r"case_00001: the step 0.001 s is above the largest stable step"):
+        check_cases(spec, StepLimits())

@@ -90,7 +90,9 @@ def run_sweep(
 
     The engine: ``scheduler`` (an address) or ``dask_local`` (a LocalCluster of that many workers) for Dask, else
     ``workers`` local processes (default: one per core).  ``timeout``: each case's time limit (s)."""
-    cases = check_cases(spec)  # a bad case fails here, before anything runs
+    from ..tuning.stable_step import StepLimits
+
+    cases = check_cases(spec, StepLimits())  # a bad case fails here, before anything runs
     cols = columns(spec.axis_keys)
     md = read_model_description(str(fmu_path()))
     identity: dict[str, Any] = {

@@ -34,7 +34,7 @@ import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +44,10 @@ from ..kinematics import Geometry
 from ..operators import FAMILIES, Operator
 from ..plant import start_values
 from ..scenario import Scenario, ScenarioError, TomlTable, installed_model_description, read_toml, shipped
+from ..tuning.stable_step import StepLimits
+
+if TYPE_CHECKING:  # the loop analysis (python-control) is imported only where a check runs
+    from ..tuning.stable_step import StepLimits
 
 __all__ = ["CASE_KEYS", "Axis", "Case", "SweepSpec", "list_shipped_sweeps", "load_sweep", "shipped_sweep"]
 
@@ -460,12 +464,17 @@ def load_sweep(path: str | Path) -> SweepSpec:
     return parse_sweep(data, p.parent, str(p), p.stem)
 
 
-def check_cases(spec: SweepSpec) -> list[Case]:
-    """Every case of ``spec``, each parsed as a scenario (the first bad one raises ScenarioError naming it)."""
+def check_cases(spec: SweepSpec, steps: StepLimits | None = None) -> list[Case]:
+    """Every case of ``spec``, each parsed as a scenario (the first bad one raises ScenarioError naming it); with
+    ``steps``, also each case's step checked against its gains' largest stable step (what a run refuses)."""
     out = []
     for case in spec.cases():
         try:
-            case.scenario()
+            scenario = case.scenario()
+            if steps is not None:
+                why = steps.refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
+                if why:
+                    raise ScenarioError(f"{case.name}: {why}")
         except ScenarioError as e:
             axes = ", ".join(f"{k} = {v!r}" for k, v in case.axes.items())
             raise ScenarioError(f"{spec.source}: {e} (the case of {axes})") from None

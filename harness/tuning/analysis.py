@@ -174,4 +174,6 @@ def grid_step_limit(
         h = largest_stable_step(op, gains, geometry, P)
         if h < best:
             best, at = h, op
+        if best == 0.0:  # unstable at every step somewhere: nothing lower to find
+            break
     return best, at
