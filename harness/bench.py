@@ -39,6 +39,17 @@ from .master import COLUMNS, Control, Recording, output_buffers, scenario_inputs
 from .plant import INPUTS, REAL_OUTPUTS, TAU, TAU_HOLD, Plant, fmi2Real
 from .scenario import Scenario, shipped
 
+__all__ = [
+    "ClosedLoop",
+    "PythonSplit",
+    "closed_loop",
+    "do_step_us",
+    "internal_step_ns",
+    "python_split",
+    "report",
+    "step_speedup",
+]
+
 
 def _median_seconds(run: Callable[[], None], repeats: int) -> float:
     samples = []

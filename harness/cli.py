@@ -31,6 +31,17 @@ from .scenario import (
 )
 from .tuning.cli import add_margins_parser, add_tune_parser
 
+__all__ = [
+    "EXIT_CODES",
+    "EXIT_ERROR",
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "build_parser",
+    "main",
+]
+
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 """The exit codes of every subcommand (the README lists them)."""
 
@@ -230,7 +241,7 @@ def _compare(args: argparse.Namespace) -> int:
     for rule in GENERATORS:
         rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
         v = judge(rec, scenario)
-        sat = rec.data[:, -3:].any(axis=1)
+        sat = (rec["sat1"] != 0) | (rec["sat2"] != 0) | (rec["sat3"] != 0)
         verdict = "pass" if v.passed else "fail: " + ", ".join(f.split(":", 1)[0] for f in v.failures)
         rows.append(
             f"| {rule} | {v.max_deviation_mm:.3f} | {v.max_orientation_error_mrad:.3f} | "

@@ -69,6 +69,9 @@ class PIDGains:
 PAPER_GAINS = PIDGains(derivative_filter=math.inf, anti_windup=False, derivative_on_measurement=False)
 """Table 5 of the paper as printed: unfiltered derivative of the error, no anti-windup (unstable at any h tried)."""
 
+PAPER_P = (0.5, 0.5, 1.0)
+"""Table 5's operational-space gain P = diag(0.5, 0.5, 1) of Fig. 7's outer loop (1/s)."""
+
 DEFAULT_STEP = 5e-5
 """The communication step h (s) the default gains are shown stable at (harness/stability.py)."""
 

@@ -19,6 +19,10 @@ import numpy as np
 
 from .primitives import Lift, Move, Primitive, Slide
 
+__all__ = [
+    "path_deviation",
+]
+
 _NEWTON_STEPS = 8
 
 

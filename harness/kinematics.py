@@ -44,6 +44,7 @@ __all__ = [
     "check_limits",
     "forward",
     "inverse",
+    "inverse_unchecked",
     "jacobian",
     "jacobian_rows",
     "joint_rates",
@@ -181,7 +182,7 @@ def wrist_point(geom: Geometry, pose: Sequence[float]) -> tuple[float, float]:
     return (x + geom.delta_y * st - geom.delta_x * ct, y - geom.delta_y * ct - geom.delta_x * st)
 
 
-def _inverse_unchecked(a2: float, dx: float, dy: float, x: float, y: float, theta: float) -> Joints:
+def inverse_unchecked(a2: float, dx: float, dy: float, x: float, y: float, theta: float) -> Joints:
     """Eq. (4) on floats, the q2 > 0 root, without limit checks; raises OutOfReach if r~ < a2."""
     st = math.sin(theta)
     ct = math.cos(theta)
@@ -220,7 +221,7 @@ def inverse(geom: Geometry, pose: Sequence[float], *, check: bool = True, tol: f
     the solution lies more than ``tol`` outside the joint limits, naming the joint and the excess.
     """
     x, y, theta = pose
-    q = _inverse_unchecked(geom.a2, geom.delta_x, geom.delta_y, x, y, theta)
+    q = inverse_unchecked(geom.a2, geom.delta_x, geom.delta_y, x, y, theta)
     if check:
         bad = limit_violations(geom, q, tol=tol)
         if bad:

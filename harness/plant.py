@@ -48,6 +48,35 @@ from fmpy.fmi2 import (
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+__all__ = [
+    "BOOLEAN_OUTPUTS",
+    "FMI_VERSIONS",
+    "FMU3_ENV",
+    "FMU_ENV",
+    "INPUTS",
+    "N_JOINTS",
+    "POSE",
+    "QD",
+    "REAL_OUTPUTS",
+    "TAU",
+    "TAU_HOLD",
+    "WARNING",
+    "Element",
+    "FMUCallError",
+    "Plant",
+    "Q",
+    "StepCalls",
+    "element_view",
+    "fmi2Real",
+    "fmi_major",
+    "fmu_path",
+    "make_callbacks",
+    "make_log_message",
+    "refused_parameter",
+    "start_values",
+    "variables_by_name",
+]
+
 FMU_ENV = "WALLMO_FMU"
 """Environment variable that points the harness at another build of the FMI 2.0 FMU."""
 FMU3_ENV = "WALLMO_FMU3"

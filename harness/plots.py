@@ -19,6 +19,19 @@ from .master import Recording
 from .plant import start_values
 from .verdict import ACCURACY
 
+__all__ = [
+    "DEVIATION_FLOOR_MM",
+    "DPI",
+    "FIGSIZE",
+    "JOINT_COLOURS",
+    "LIMIT_IN_VIEW",
+    "MOVING",
+    "POSITION_MIN_SPAN",
+    "THETA_MIN_SPAN",
+    "draw_run",
+    "plot_run",
+]
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure

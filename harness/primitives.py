@@ -55,7 +55,7 @@ from harness.kinematics import (
     Joints,
     OutOfReach,
     Pose,
-    _inverse_unchecked,
+    inverse_unchecked,
     joint_rates,
     wrist_point,
 )
@@ -159,7 +159,7 @@ class Primitive(ABC):
         x0, y0, th0 = (float(v) for v in xe0)
         self.geom = geom
         self.xe0: Pose = (x0, y0, th0)
-        self.q0: Joints = _inverse_unchecked(geom.a2, geom.delta_x, geom.delta_y, x0, y0, th0)
+        self.q0: Joints = inverse_unchecked(geom.a2, geom.delta_x, geom.delta_y, x0, y0, th0)
         self.xt0, self.yt0 = wrist_point(geom, self.xe0)
         self._setup()
         dq0 = self.dq_ds(0.0)
@@ -200,7 +200,7 @@ class Primitive(ABC):
         """
         g = self.geom
         x, y, th = self.beta(s)
-        q1, q2, _ = _inverse_unchecked(g.a2, g.delta_x, g.delta_y, x, y, th)
+        q1, q2, _ = inverse_unchecked(g.a2, g.delta_x, g.delta_y, x, y, th)
         q1 += TWO_PI * round((self.q0[0] - q1) / TWO_PI)
         return (q1, q2, HALF_PI + th - q1)
 

@@ -77,7 +77,7 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
-from .controllers import PIDGains
+from .controllers import PAPER_P, PIDGains
 from .files import InputFileError, absolute, read_text
 from .generators import DEFAULT_GENERATOR, GENERATORS
 from .joystick import PROFILE_KINDS, Joystick, Profile, Segment, SpeedKnob, read_csv
@@ -102,8 +102,6 @@ __all__ = [
 Triple = tuple[float, float, float]
 
 
-PAPER_P: Triple = (0.5, 0.5, 1.0)
-"""The operational-space gain P = diag(0.5, 0.5, 1) of Table 5."""
 
 MAX_STEPS = 1_000_000
 """The most communication steps a run may have unless forced (``wallmo run --force``): each step costs about

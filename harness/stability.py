@@ -27,10 +27,10 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .controllers import PIDGains
+from .controllers import PAPER_P, PIDGains
 from .kinematics import jacobian
 from .tuning.linearise import Linearizer
-from .tuning.loops import PAPER_P, closed_loop_matrix, zoh
+from .tuning.loops import closed_loop_matrix, zoh
 
 __all__ = [
     "PAPER_P",

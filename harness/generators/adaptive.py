@@ -45,6 +45,26 @@ from ..primitives import Primitive
 from .base import Edge, Triple
 from .edge_aware import AT_EDGE, EdgeAware
 
+__all__ = [
+    "BLOCK",
+    "DRIFT_DS",
+    "DRIFT_SPREAD",
+    "D_MIN",
+    "KAPPA",
+    "M_MIN",
+    "RESERVE",
+    "REST_WEIGHT",
+    "SETTLE_SAMPLES",
+    "T_EFFORT",
+    "T_SLOPE",
+    "VAR_MIN",
+    "V_PLAN",
+    "X_PRIOR",
+    "X_STEP",
+    "Adaptive",
+    "Margins",
+]
+
 BLOCK = 1e-3
 """The estimator's sampling period (s): one sample per millisecond, a rate a real controller runs at."""
 T_SLOPE = 0.1

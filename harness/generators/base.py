@@ -15,6 +15,17 @@ from typing import ClassVar
 
 from ..primitives import NotParameterizableError, OffPathError, Primitive
 
+__all__ = [
+    "Candidate",
+    "Edge",
+    "PathState",
+    "Rule",
+    "Triple",
+    "envelope",
+    "rate_limited",
+    "select",
+]
+
 Triple = tuple[float, float, float]
 Candidate = tuple[float, float, int, float]
 """A saturated joint's bid for the path: (sd_i, sdd_i, i, s_i): its path speed (eq. 7), its acceleration in path

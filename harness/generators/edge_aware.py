@@ -25,6 +25,11 @@ from .base import Edge
 from .edges import kinematic_edges
 from .repaired import A_BRAKE, A_RATE, Repaired
 
+__all__ = [
+    "AT_EDGE",
+    "EdgeAware",
+]
+
 AT_EDGE = 1e-3
 """How close (m or rad of s) the path must be to an edge for the run to count as stopped there."""
 

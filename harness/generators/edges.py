@@ -14,6 +14,13 @@ from ..kinematics import JOINT_UNITS, KinematicsError
 from ..primitives import Primitive, PrimitiveError
 from .base import Edge
 
+__all__ = [
+    "JOINT_MARGIN",
+    "REACH",
+    "SCAN_STEP",
+    "kinematic_edges",
+]
+
 JOINT_MARGIN = (0.02, 0.01, 0.02)
 """How far inside each joint's Table 3 range the path stops (rad, m, rad): the few tenths of a millimetre the
 tool overshoots the reference when braking, with room to spare before the end stop."""

@@ -6,6 +6,10 @@ from collections.abc import Sequence
 
 from .base import Rule, Triple
 
+__all__ = [
+    "Nominal",
+]
+
 
 class Nominal(Rule):
     """Fig. 6: sd = alpha s_bar and s = int sd dt, clipped to the target range [s_min, s_max]."""

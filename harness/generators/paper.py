@@ -7,6 +7,10 @@ from collections.abc import Sequence
 
 from .base import Rule, Triple
 
+__all__ = [
+    "Paper",
+]
+
 
 class Paper(Rule):
     """Eqs. (6)-(10) as printed.  While a joint is saturated, the slowest of alpha s_bar and the path speeds the

@@ -27,6 +27,11 @@ from . import adaptive as spec
 from .edges import kinematic_edges
 from .repaired import A_BRAKE, A_RATE
 
+__all__ = [
+    "PlainAdaptive",
+    "Triple",
+]
+
 Triple = tuple[float, float, float]
 
 

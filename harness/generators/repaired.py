@@ -30,6 +30,12 @@ from collections.abc import Sequence
 from ..primitives import Primitive
 from .base import PathState, Rule, Triple, envelope, rate_limited, select
 
+__all__ = [
+    "A_BRAKE",
+    "A_RATE",
+    "Repaired",
+]
+
 A_BRAKE = 2.0
 """Default deceleration of the repaired rule's braking envelope toward a target (m/s^2 for Move and Lift,
 rad/s^2 for Slide)."""

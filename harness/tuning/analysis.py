@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import PIDGains
+from ..controllers import PAPER_P, PIDGains
 from ..kinematics import Geometry
 from .linearise import Linearizer, OperatingPoint, shared
-from .loops import PAPER_P, coupled_eigenvalues, is_stable, joint_loop, largest_stable_step, spectral_radius
+from .loops import coupled_eigenvalues, is_stable, joint_loop, largest_stable_step, spectral_radius
 from .margins import Margins, margins
 
 PAYLOADS = (0.0, 20.0, 40.0, 65.0, 90.0, 110.0, 130.0)

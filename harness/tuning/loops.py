@@ -29,7 +29,7 @@ import control
 import numpy as np
 from scipy.linalg import expm
 
-from ..controllers import PIDGains
+from ..controllers import PAPER_P, PIDGains
 from ..kinematics import Geometry, jacobian
 from .linearise import OperatingPoint, shared
 from .margins import Margins, margins, ss_freqresp
@@ -37,8 +37,6 @@ from .margins import Margins, margins, ss_freqresp
 N_INF_CONTINUOUS = 1e6
 """The derivative-filter bandwidth (rad/s) used for N = inf in continuous time (C(s) must be proper)."""
 
-PAPER_P = (0.5, 0.5, 1.0)
-"""Table 5's operational-space gain diag(P) of the outer loop (as harness.scenario.PAPER_P)."""
 
 OTHERS = ("loops", "free")
 
