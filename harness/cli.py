@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from .files import Interrupted, absolute, replacing
+from .files import Interrupted, absolute, read_text, replacing
 from .generators import GENERATORS
 from .options import positive, positive_int
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path, refused_parameter
@@ -340,6 +340,25 @@ def _animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .report import regenerate, stale
+
+    path = Path(args.path)
+    text = read_text(path)
+    if args.check:
+        old = stale(text)
+        if old:
+            print(f"{path}: stale tables: {', '.join(old)} (wallmo report readme {args.path} writes them)")
+            return EXIT_FAILED
+        print(f"{path}: every generated table matches a fresh run")
+        return EXIT_OK
+    new = regenerate(text)
+    with replacing(path) as tmp:
+        tmp.write_text(new, encoding="utf-8")
+    print(f"wrote {path}" if new != text else f"{path}: unchanged")
+    return EXIT_OK
+
+
 def _demo(args: argparse.Namespace) -> int:
     argv = ["run", "lift", "--out", args.out, *(["--quiet"] if args.quiet else [])]
     return _run(build_parser().parse_args(argv))
@@ -459,6 +478,12 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--keep-runs", action="store_true", help="also write each case's per-step CSV (DIR/runs)")
     sweep.add_argument("--quiet", action="store_true", help="no progress")
     sweep.set_defaults(func=_sweep)
+
+    report = sub.add_parser("report", help="regenerate the README's result tables from fresh runs")
+    report.add_argument("what", choices=("readme",), help="readme: the tables between <!-- report: NAME --> markers")
+    report.add_argument("path", nargs="?", default="README.md", help="the Markdown file (default: README.md)")
+    report.add_argument("--check", action="store_true", help="only compare; exit 3 if a table is stale")
+    report.set_defaults(func=_report)
 
     add_margins_parser(sub)
     add_tune_parser(sub)
