@@ -397,6 +397,45 @@ def _joystick(tab: TomlTable, base_dir: Path) -> Joystick:
         raise tab.error(None, str(e)) from None
 
 
+def _parameters(params: TomlTable) -> dict[str, float]:
+    values = {}
+    for name in params.data:
+        v = params.number(name)
+        if not math.isfinite(v):
+            raise params.error(name, f"must be finite, got {v!r}")
+        values[name] = v
+    params.finish()
+    return values
+
+
+def _targets(target: TomlTable) -> tuple[float | None, ...]:
+    s = target.raw("s")
+    items = s if isinstance(s, list) else [s]
+    if not items or not all(_is_number(v) for v in items):
+        raise target.error("s", f"expected a number or an array of numbers (nan: no limit), got {s!r}")
+    target.finish()
+    return tuple(None if math.isnan(v) else float(v) for v in items)
+
+
+def _control(control: TomlTable, base_dir: Path) -> dict[str, Any]:
+    """The Scenario fields of [control]: P and the PID gains, inline or from a gains file."""
+    out: dict[str, Any] = {"P": control.triple("P", PAPER_P)}
+    pid = control.table("pid")
+    gains = control.string("gains", None)
+    if pid is not None and gains is not None:
+        raise control.error("gains", "give either control.gains (a file) or [control.pid], not both")
+    if pid is not None:
+        out["pid"] = _pid_gains(pid)
+    elif gains is not None:
+        path = absolute(base_dir / gains)
+        if not path.is_file():
+            raise control.error("gains", f"no such file {path}")
+        out["pid"] = read_gains(path)
+        out["gains_file"] = path
+    control.finish()
+    return out
+
+
 def _parse(
     data: Mapping[str, Any],
     base_dir: Path,
@@ -421,14 +460,7 @@ def _parse(
 
     params = top.table("parameters")
     if params is not None:
-        values = {}
-        for name in params.data:
-            v = params.number(name)
-            if not math.isfinite(v):
-                raise params.error(name, f"must be finite, got {v!r}")
-            values[name] = v
-        params.finish()
-        kw["parameters"] = values
+        kw["parameters"] = _parameters(params)
 
     joy = top.table("joystick")
     if joy is None:
@@ -437,29 +469,11 @@ def _parse(
 
     target = top.table("target")
     if target is not None:
-        s = target.raw("s")
-        items = s if isinstance(s, list) else [s]
-        if not items or not all(_is_number(v) for v in items):
-            raise target.error("s", f"expected a number or an array of numbers (nan: no limit), got {s!r}")
-        kw["s_target"] = tuple(None if math.isnan(v) else float(v) for v in items)
-        target.finish()
+        kw["s_target"] = _targets(target)
 
     control = top.table("control")
     if control is not None:
-        kw["P"] = control.triple("P", PAPER_P)
-        pid = control.table("pid")
-        gains = control.string("gains", None)
-        if pid is not None and gains is not None:
-            raise control.error("gains", "give either control.gains (a file) or [control.pid], not both")
-        if pid is not None:
-            kw["pid"] = _pid_gains(pid)
-        elif gains is not None:
-            path = absolute(base_dir / gains)
-            if not path.is_file():
-                raise control.error("gains", f"no such file {path}")
-            kw["pid"] = read_gains(path)
-            kw["gains_file"] = path
-        control.finish()
+        kw |= _control(control, base_dir)
     top.finish()
     try:
         return Scenario(**kw)
@@ -555,7 +569,24 @@ class Scenario:
         return dataclasses.replace(self, **fields)
 
     def __post_init__(self) -> None:
-        set_ = functools.partial(object.__setattr__, self)
+        # One check per concern, in the order a reader of the file meets the keys; each normalises its fields.
+        self._check_text()
+        self._check_timing()
+        if self.generator not in GENERATORS:
+            raise self._error("generator", f"{self.generator!r} is not one of {', '.join(GENERATORS)}")
+        self._check_start()
+        self._check_parameters()
+        if not isinstance(self.joystick, Joystick):
+            raise self._error("joystick", f"expected a Joystick, got {self.joystick!r}")
+        self._check_targets()
+        p = _triple(self.P)
+        if p is None or min(p) < 0.0:
+            raise self._error("P", f"expected three finite numbers >= 0, got {self.P!r}")
+        object.__setattr__(self, "P", p)
+        if not isinstance(self.pid, PIDGains):
+            raise self._error("pid", f"expected PIDGains, got {self.pid!r}")
+
+    def _check_text(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
             raise self._error("name", f"must be a non-empty string, got {self.name!r}")
         if any(c in self.name for c in '/\\:') or self.name.startswith(".") or not self.name.isprintable():
@@ -563,11 +594,14 @@ class Scenario:
             raise self._error("name", f"{self.name!r}: use a plain file name (no /, \\, :, leading dot)")
         if not isinstance(self.description, str):
             raise self._error("description", f"must be a string, got {self.description!r}")
+
+    def _check_timing(self) -> None:
+        """Duration and step: positive, a whole number of steps, within MAX_STEPS unless forced."""
         for key in ("duration", "step"):
             v = getattr(self, key)
             if not (_is_number(v) and math.isfinite(v) and v > 0.0):
                 raise self._error(key, f"must be a positive number of seconds, got {v!r}")
-            set_(key, float(v))
+            object.__setattr__(self, key, float(v))
         ratio = self.duration / self.step
         if not ratio < 1e15:  # beyond this a whole number of steps cannot be told apart (nor run)
             raise self._error("step", f"{self.step!r} s is too small for a duration of {self.duration!r} s")
@@ -582,17 +616,21 @@ class Scenario:
             raise self._error(
                 "step", f"duration = {self.duration!r} s is not a whole number of steps of {self.step!r} s"
             )
-        if self.generator not in GENERATORS:
-            raise self._error("generator", f"{self.generator!r} is not one of {', '.join(GENERATORS)}")
+
+    def _check_start(self) -> None:
         for key in ("start_q", "start_pose"):
             v = getattr(self, key)
             if v is not None:
                 t = _triple(v)
                 if t is None:
                     raise self._error(key, f"expected three finite numbers, got {v!r}")
-                set_(key, t)
+                object.__setattr__(self, key, t)
         if self.start_q is not None and self.start_pose is not None:
             raise self._error("start_q", "give either start.q or start.pose, not both")
+
+    def _check_parameters(self) -> None:
+        """Names and finite values (their ranges are the FMU's: :meth:`check_fmu`); the start set in one place;
+        at most MAX_SUBSTEPS integrator steps per step unless forced."""
         if not isinstance(self.parameters, Mapping):
             raise self._error("parameters", f"expected a mapping of names to numbers, got {self.parameters!r}")
         params: dict[str, float] = {}
@@ -609,28 +647,24 @@ class Scenario:
                 f"step of {self.step!r} s, more than {MAX_SUBSTEPS}; raise h_int (the shipped scenarios set it to the "
                 "step), or --force",
             )  # fmt: skip
-        set_("parameters", types.MappingProxyType(params))
-        if not isinstance(self.joystick, Joystick):
-            raise self._error("joystick", f"expected a Joystick, got {self.joystick!r}")
-        if self.s_target is not None:
-            targets = tuple(self.s_target)
-            for v in targets:
-                if v is not None and not (_is_number(v) and math.isfinite(v)):
-                    raise self._error("s_target", f"{v!r}: each limit must be a finite number (or none)")
-            n_seg = len(self.segments())
-            if len(targets) != n_seg:
-                raise self._error(
-                    "s_target",
-                    f"{len(targets)} limit(s) for {n_seg} joystick segment(s) "
-                    f"({', '.join(s.mode for s in self.segments())}); give one per segment, nan for none",
-                )
-            set_("s_target", tuple(None if v is None else float(v) for v in targets))
-        p = _triple(self.P)
-        if p is None or min(p) < 0.0:
-            raise self._error("P", f"expected three finite numbers >= 0, got {self.P!r}")
-        set_("P", p)
-        if not isinstance(self.pid, PIDGains):
-            raise self._error("pid", f"expected PIDGains, got {self.pid!r}")
+        object.__setattr__(self, "parameters", types.MappingProxyType(params))
+
+    def _check_targets(self) -> None:
+        """One finite limit (or none) per joystick segment."""
+        if self.s_target is None:
+            return
+        targets = tuple(self.s_target)
+        for v in targets:
+            if v is not None and not (_is_number(v) and math.isfinite(v)):
+                raise self._error("s_target", f"{v!r}: each limit must be a finite number (or none)")
+        segments = self.segments()
+        if len(targets) != len(segments):
+            raise self._error(
+                "s_target",
+                f"{len(targets)} limit(s) for {len(segments)} joystick segment(s) "
+                f"({', '.join(s.mode for s in segments)}); give one per segment, nan for none",
+            )
+        object.__setattr__(self, "s_target", tuple(None if v is None else float(v) for v in targets))
 
     def __hash__(self) -> int:
         return hash(
