@@ -31,7 +31,7 @@ import copy
 import hashlib
 import json
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -297,6 +297,57 @@ def _is_number(v: object) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _grid_values(tab: TomlTable, key: str, kind: str, raw: Any, zip_name: str | None) -> Axis:
+    if not isinstance(raw, list) or not raw:
+        raise tab.error(kind, f"expected a non-empty array, got {raw!r}")
+    return Axis(key, kind, tuple(raw), zip=zip_name)
+
+
+def _grid_range(tab: TomlTable, key: str, kind: str, raw: Any, zip_name: str | None) -> Axis:
+    if not (isinstance(raw, list) and len(raw) == 3 and _is_number(raw[0]) and _is_number(raw[1])
+            and isinstance(raw[2], int) and not isinstance(raw[2], bool) and raw[2] >= 1):  # fmt: skip
+        raise tab.error(kind, f"expected [start, stop, count] (count an integer >= 1), got {raw!r}")
+    return Axis(key, kind, tuple(np.linspace(float(raw[0]), float(raw[1]), raw[2]).tolist()), zip=zip_name)
+
+
+def _random_interval(tab: TomlTable, key: str, kind: str, raw: Any, zip_name: str | None) -> Axis:
+    if not (isinstance(raw, list) and len(raw) == 2 and all(_is_number(v) for v in raw) and raw[0] < raw[1]):
+        raise tab.error(kind, f"expected [low, high] with low < high, got {raw!r}")
+    if kind == "log_uniform" and raw[0] <= 0.0:
+        raise tab.error(kind, f"log_uniform needs low > 0, got {raw!r}")
+    return Axis(key, kind, args=(float(raw[0]), float(raw[1])))
+
+
+def _random_choice(tab: TomlTable, key: str, kind: str, raw: Any, zip_name: str | None) -> Axis:
+    if not isinstance(raw, list) or not raw:
+        raise tab.error(kind, f"expected a non-empty array, got {raw!r}")
+    return Axis(key, kind, args=tuple(raw))
+
+
+def _random_joint_box(tab: TomlTable, key: str, kind: str, raw: Any, zip_name: str | None) -> Axis:
+    if key != "start.q":
+        raise tab.error(kind, "joint_box draws a start pose: only for key = 'start.q'")
+    box = tab.table(kind)
+    assert box is not None
+    margin = box.number("margin", 0.0)
+    if not 0.0 <= margin < 0.5:
+        raise box.error("margin", f"must be in [0, 0.5), got {margin!r}")
+    holdable = box.boolean("holdable", False)
+    box.finish()
+    return Axis(key, kind, args=(margin, holdable))
+
+
+_AXIS_KINDS: dict[str, Callable[[TomlTable, str, str, Any, str | None], Axis]] = {
+    "values": _grid_values,
+    "range": _grid_range,
+    "uniform": _random_interval,
+    "log_uniform": _random_interval,
+    "choice": _random_choice,
+    "joint_box": _random_joint_box,
+}
+"""How each kind of axis is read: (its table, key, kind, the kind's value, zip name) -> the Axis."""
+
+
 def _axis(tab: TomlTable) -> Axis:
     key = tab.string("key")
     if not key or any(not p for p in key.split(".")):
@@ -315,38 +366,7 @@ def _axis(tab: TomlTable) -> Axis:
     zip_name = tab.string("zip", None)
     if zip_name is not None and kind not in _GRID_KINDS:
         raise tab.error("zip", "only grid axes (values, range) are zipped; random axes are always drawn together")
-    raw = tab.raw(kind)
-    if kind == "values":
-        if not isinstance(raw, list) or not raw:
-            raise tab.error(kind, f"expected a non-empty array, got {raw!r}")
-        axis = Axis(key, kind, tuple(raw), zip=zip_name)
-    elif kind == "range":
-        if not (isinstance(raw, list) and len(raw) == 3 and _is_number(raw[0]) and _is_number(raw[1])
-                and isinstance(raw[2], int) and not isinstance(raw[2], bool) and raw[2] >= 1):  # fmt: skip
-            raise tab.error(kind, f"expected [start, stop, count] (count an integer >= 1), got {raw!r}")
-        vals = np.linspace(float(raw[0]), float(raw[1]), raw[2]).tolist()
-        axis = Axis(key, kind, tuple(vals), zip=zip_name)
-    elif kind in ("uniform", "log_uniform"):
-        if not (isinstance(raw, list) and len(raw) == 2 and all(_is_number(v) for v in raw) and raw[0] < raw[1]):
-            raise tab.error(kind, f"expected [low, high] with low < high, got {raw!r}")
-        if kind == "log_uniform" and raw[0] <= 0.0:
-            raise tab.error(kind, f"log_uniform needs low > 0, got {raw!r}")
-        axis = Axis(key, kind, args=(float(raw[0]), float(raw[1])))
-    elif kind == "choice":
-        if not isinstance(raw, list) or not raw:
-            raise tab.error(kind, f"expected a non-empty array, got {raw!r}")
-        axis = Axis(key, kind, args=tuple(raw))
-    else:  # joint_box
-        if key != "start.q":
-            raise tab.error(kind, "joint_box draws a start pose: only for key = 'start.q'")
-        box = tab.table(kind)
-        assert box is not None
-        margin = box.number("margin", 0.0)
-        if not 0.0 <= margin < 0.5:
-            raise box.error("margin", f"must be in [0, 0.5), got {margin!r}")
-        holdable = box.boolean("holdable", False)
-        box.finish()
-        axis = Axis(key, kind, args=(margin, holdable))
+    axis = _AXIS_KINDS[kind](tab, key, kind, tab.raw(kind), zip_name)
     tab.finish()
     return axis
 

@@ -16,6 +16,8 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+from fmpy.fmi1 import FMICallException
+
 from ..controllers import PIDGains
 from ..kinematics import Geometry
 from ..scenario import with_parameters
@@ -99,10 +101,13 @@ class StepLimits:
             # The joint box and the outer loop's Jacobian follow the run's parameters (its limits, its lengths).
             geometry = Geometry.from_model_description(with_parameters(lin.md, params))
             points = []
-            for m in self.grid.payloads:
-                for q in self.grid.configurations(geometry):
-                    op = lin.operating_point(q, (0.0, 0.0, 0.0), m, params)
-                    if op.holdable:
-                        points.append(op)
+            try:
+                for m in self.grid.payloads:
+                    for q in self.grid.configurations(geometry):
+                        op = lin.operating_point(q, (0.0, 0.0, 0.0), m, params)
+                        if op.holdable:
+                            points.append(op)
+            except FMICallException:  # the FMU refuses these parameters: the run will say so, there is no loop
+                points = []
             self._points[plant] = (points, geometry)
         return self._points[plant]
