@@ -101,15 +101,16 @@ class CaseRunner:
         """The results row of ``case`` (:func:`columns`); never raises for a case that fails."""
         t0 = time.perf_counter()
         try:
+            # The worker's one-time start-up (loading the FMU twice) is not the case's: outside its time limit.
+            if self._plant is None:
+                self._plant = Plant()
+            if self._holding is None:
+                from ..stability import LinearisedPlant
+
+                self._holding = LinearisedPlant()
             with _Watchdog(timeout):
                 scenario = case.scenario()
-                if self._plant is None:
-                    self._plant = Plant()
                 rec = run_scenario(scenario, plant=self._plant)
-                if self._holding is None:
-                    from ..stability import LinearisedPlant
-
-                    self._holding = LinearisedPlant()
                 verdict = judge(rec, scenario, holding=self._holding)
                 bound = self._bound(scenario) if verdict.target_reached else math.nan
                 if keep_dir is not None:
