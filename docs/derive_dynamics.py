@@ -25,9 +25,11 @@ def dh(alpha, a, theta, d):
 
 def main() -> int:
     t = sp.symbols("t")
-    a2, dx, dy, m1, m2, m3t, lc1, lc2, lc3, i1, i2, i3, g = sp.symbols(
-        "a2 delta_x delta_y m1 m2 m3t lc1 lc2 lc3 I1_33 I2_22 I3_33 g", positive=True
+    a2, dx, dy, m1, m2, m3t, i1, i2, i3, g = sp.symbols(
+        "a2 delta_x delta_y m1 m2 m3t I1_33 I2_22 I3_33 g", positive=True
     )
+    # Real, not positive: an offset may put a centre of mass at or behind its joint.
+    lc1, lc2, lc3 = sp.symbols("lc1 lc2 lc3", real=True)
     qf = [sp.Function(f"q{i}")(t) for i in (1, 2, 3)]
     q = sp.symbols("q1:4")
     qd = sp.symbols("qd1:4")

@@ -39,8 +39,8 @@ static Shared shared(const WmModel *m, const double q[WM_NQ]) {
     s.c13 = cos(q[0] + q[2]);
     s.m3t = p->m3 + p->m_payload;
     s.mt = p->m2 + s.m3t;
-    s.k = s.m3t * p->lc3;
-    s.b = s.mt * q[1] + p->m2 * p->lc2;
+    s.k = s.m3t * m->c.lc3;
+    s.b = s.mt * q[1] + p->m2 * m->c.lc2;
     s.u = q[1] * s.c3 - p->a2 * s.s3;
     s.w = q[1] * s.s3 + p->a2 * s.c3;
     return s;
@@ -49,10 +49,10 @@ static Shared shared(const WmModel *m, const double q[WM_NQ]) {
 static void mass_matrix(const WmModel *m, const double q[WM_NQ], const Shared *s, double M[WM_NQ][WM_NQ]) {
     const WmParams *p = &m->p;
     const WmCalculated *c = &m->c;
-    const double a = c->I1_33 + c->I2_22 + c->I3_33 + p->m1 * p->lc1 * p->lc1 + p->m2 * p->lc2 * p->lc2 +
-                     s->m3t * (p->a2 * p->a2 + p->lc3 * p->lc3);
-    const double m33 = c->I3_33 + s->m3t * p->lc3 * p->lc3;
-    M[0][0] = a + s->mt * q[1] * q[1] + 2.0 * p->m2 * p->lc2 * q[1] + 2.0 * s->k * s->u;
+    const double a = c->I1_33 + c->I2_22 + c->I3_33 + p->m1 * c->lc1 * c->lc1 + p->m2 * c->lc2 * c->lc2 +
+                     s->m3t * (p->a2 * p->a2 + c->lc3 * c->lc3);
+    const double m33 = c->I3_33 + s->m3t * c->lc3 * c->lc3;
+    M[0][0] = a + s->mt * q[1] * q[1] + 2.0 * p->m2 * c->lc2 * q[1] + 2.0 * s->k * s->u;
     M[0][1] = M[1][0] = s->m3t * p->a2 - s->k * s->s3;
     M[0][2] = M[2][0] = m33 + s->k * s->u;
     M[1][1] = s->mt;
@@ -69,7 +69,7 @@ static void coriolis(const double qd[WM_NQ], const Shared *s, double v[WM_NQ]) {
 
 static void gravity(const WmModel *m, const Shared *s, double gq[WM_NQ]) {
     const WmParams *p = &m->p;
-    gq[0] = p->g * ((s->b + p->m1 * p->lc1) * s->c1 + s->m3t * p->a2 * s->s1 + s->k * s->c13);
+    gq[0] = p->g * ((s->b + p->m1 * m->c.lc1) * s->c1 + s->m3t * p->a2 * s->s1 + s->k * s->c13);
     gq[1] = p->g * s->mt * s->s1;
     gq[2] = p->g * s->k * s->c13;
 }
@@ -153,6 +153,9 @@ void wm_update_outputs(WmModel *m) {
 
 void wm_calculate_parameters(WmModel *m) {
     const WmParams *p = &m->p;
+    m->c.lc1 = p->h1 / 2.0 + p->lc1_offset;
+    m->c.lc2 = p->h2 / 2.0 + p->lc2_offset;
+    m->c.lc3 = 2.0 * p->h3 / 3.0 + p->lc3_offset;
     m->c.I1_33 = p->m1 * p->r1 * p->r1 / 12.0;
     m->c.I2_22 = p->m2 * (3.0 * p->r2 * p->r2 + p->h2 * p->h2) / 12.0;
     m->c.I3_33 = (p->m3 + p->m_payload) * (p->w3 * p->w3 + p->h3 * p->h3) / 12.0;
@@ -225,8 +228,8 @@ bool wm_check_parameters(const WmModel *m, char *msg, size_t size) {
     /* Joint 3 alone must have inertia, or M is singular. */
     WmModel trial = *m;
     wm_calculate_parameters(&trial);
-    if (!(trial.c.I3_33 + (p->m3 + p->m_payload) * p->lc3 * p->lc3 > 0.0)) {
-        snprintf(msg, size, "link 3 has no inertia about joint 3 (w3, h3 and lc3 all zero)");
+    if (!(trial.c.I3_33 + (p->m3 + p->m_payload) * trial.c.lc3 * trial.c.lc3 > 0.0)) {
+        snprintf(msg, size, "link 3 has no inertia about joint 3 (w3, h3 and lc3 = 2 h3/3 + lc3_offset all zero)");
         return false;
     }
     return true;
@@ -287,7 +290,7 @@ void wm_tangent(const WmModel *m, const double dx[WM_NX], const double du[WM_NQ]
             2.0 * s.k * (s.w * qd[0] + qd[1] * s.c3) * dqd[0] + 2.0 * s.k * qd[0] * s.c3 * dqd[1];
 
     /* dg, also the tangent of the holding torque. */
-    d->tau_hold[0] = p->g * ((-(s.b + p->m1 * p->lc1) * s.s1 + s.m3t * p->a2 * s.c1 - s.k * s.s13) * dq[0] +
+    d->tau_hold[0] = p->g * ((-(s.b + p->m1 * m->c.lc1) * s.s1 + s.m3t * p->a2 * s.c1 - s.k * s.s13) * dq[0] +
                              s.mt * s.c1 * dq[1] - s.k * s.s13 * dq[2]);
     d->tau_hold[1] = p->g * s.mt * s.c1 * dq[0];
     d->tau_hold[2] = -p->g * s.k * s.s13 * (dq[0] + dq[2]);

@@ -19,7 +19,7 @@ typedef struct {
     double a2, delta_x, delta_y;
     double m1, m2, m3, m_payload;
     double r1, r2, h1, h2, w3, d3, h3;
-    double lc1, lc2, lc3;
+    double lc1_offset, lc2_offset, lc3_offset;
     double kf[WM_NQ];
     double g;
     double q_min[WM_NQ], q_max[WM_NQ];
@@ -29,8 +29,10 @@ typedef struct {
     double q_start[WM_NQ], qd_start[WM_NQ];
 } WmParams;
 
-/* Parameters calculated from WmParams (FMI calculatedParameter). */
+/* Parameters calculated from WmParams (FMI calculatedParameter): the centres of mass follow the dimensions, so
+ * that a changed h1, h2 or h3 moves them too, and the inertias. */
 typedef struct {
+    double lc1, lc2, lc3;
     double I1_33, I2_22, I3_33;
 } WmCalculated;
 

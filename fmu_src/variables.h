@@ -18,7 +18,8 @@
  * are wide enough for any arm of this build, not Table 3's working values, and hold every start value and every
  * value the shipped scenarios, sweeps and tests set:
  *   lengths          [0, 10] m; delta_x [-10, 10] m, as it is a signed offset along x3 (the panel may sit on
- *                    either side of link 3; tests/test_dynamics.py moves it to -0.1 m)
+ *                    either side of link 3; tests/test_dynamics.py moves it to -0.1 m); lc1_offset .. lc3_offset
+ *                    [-10, 10] m, as a real centre of mass may lie either side of Table 4's
  *   masses           (0, 1000] kg: every link is a body (the FMU always refused a zero mass); m_payload
  *                    [0, 130] kg, the rated load (none to the heaviest panel)
  *   g                [0, 20] m/s2
@@ -54,9 +55,9 @@
     X(VR_W3, "w3", parameter, fixed, exact, 0.5, 0.0, 10.0, closed, "m", p.w3, "", "Width of link 3 (Table 4)") \
     X(VR_D3, "d3", parameter, fixed, exact, 0.15, 0.0, 10.0, closed, "m", p.d3, "", "Depth of link 3 (Table 4)") \
     X(VR_H3, "h3", parameter, fixed, exact, 1.0, 0.0, 10.0, closed, "m", p.h3, "", "Height of link 3 (Table 4)") \
-    X(VR_LC1, "lc1", parameter, fixed, exact, 0.3135, 0.0, 10.0, closed, "m", p.lc1, "", "Centre of mass of link 1 along y1 (Table 4: h1/2)") \
-    X(VR_LC2, "lc2", parameter, fixed, exact, 0.25, 0.0, 10.0, closed, "m", p.lc2, "", "Centre of mass of link 2 along z2 from frame 2 (Table 4: h2/2)") \
-    X(VR_LC3, "lc3", parameter, fixed, exact, 0.6666666666666666, 0.0, 10.0, closed, "m", p.lc3, "", "Centre of mass of link 3 along y3 (Table 4: 2 h3/3)") \
+    X(VR_LC1_OFFSET, "lc1_offset", parameter, fixed, exact, 0.0, -10.0, 10.0, closed, "m", p.lc1_offset, "", "Offset of link 1's centre of mass along y1 from Table 4's h1/2") \
+    X(VR_LC2_OFFSET, "lc2_offset", parameter, fixed, exact, 0.0, -10.0, 10.0, closed, "m", p.lc2_offset, "", "Offset of link 2's centre of mass along z2 from Table 4's h2/2") \
+    X(VR_LC3_OFFSET, "lc3_offset", parameter, fixed, exact, 0.0, -10.0, 10.0, closed, "m", p.lc3_offset, "", "Offset of link 3's centre of mass along y3 from Table 4's 2 h3/3") \
     X(VR_KF1, "kf[1]", parameter, fixed, exact, 2.0, 0.0, 1.0e4, closed, "N.m.s/rad", p.kf[0], "", "Viscous friction of joint 1 (Table 4)") \
     X(VR_KF2, "kf[2]", parameter, fixed, exact, 2.0, 0.0, 1.0e4, closed, "N.s/m", p.kf[1], "", "Viscous friction of joint 2 (Table 4)") \
     X(VR_KF3, "kf[3]", parameter, fixed, exact, 0.6, 0.0, 1.0e4, closed, "N.m.s/rad", p.kf[2], "", "Viscous friction of joint 3 (Table 4)") \
@@ -86,6 +87,9 @@
     X(VR_QD_START1, "qd_start[1]", parameter, fixed, exact, 0.0, -10.0, 10.0, closed, "rad/s", p.qd_start[0], "", "Initial velocity of joint 1") \
     X(VR_QD_START2, "qd_start[2]", parameter, fixed, exact, 0.0, -5.0, 5.0, closed, "m/s", p.qd_start[1], "", "Initial velocity of joint 2") \
     X(VR_QD_START3, "qd_start[3]", parameter, fixed, exact, 0.0, -10.0, 10.0, closed, "rad/s", p.qd_start[2], "", "Initial velocity of joint 3") \
+    X(VR_LC1, "lc1", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "m", c.lc1, "", "Centre of mass of link 1 along y1: h1/2 + lc1_offset (Table 4: h1/2)") \
+    X(VR_LC2, "lc2", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "m", c.lc2, "", "Centre of mass of link 2 along z2 from frame 2: h2/2 + lc2_offset (Table 4: h2/2)") \
+    X(VR_LC3, "lc3", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "m", c.lc3, "", "Centre of mass of link 3 along y3: 2 h3/3 + lc3_offset (Table 4: 2 h3/3)") \
     X(VR_I1_33, "I1_33", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "kg.m2", c.I1_33, "", "Inertia of link 1 about its centre of mass, axis z0: m1 r1^2/12 (Table 4)") \
     X(VR_I2_22, "I2_22", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "kg.m2", c.I2_22, "", "Inertia of link 2 about its centre of mass, axis z0: m2 (3 r2^2 + h2^2)/12 (Table 4)") \
     X(VR_I3_33, "I3_33", calculatedParameter, fixed, calculated, 0.0, -INFINITY, INFINITY, closed, "kg.m2", c.I3_33, "", "Inertia of link 3 with glass about its centre of mass, axis z0: (m3 + m_payload)(w3^2 + h3^2)/12 (Table 4)") \

@@ -103,7 +103,10 @@ def _check_set_names(md: ModelDescription, sets: dict[str, float], start_given: 
             raise ScenarioError(f"{given}: the FMU has no parameter {name!r}{hint}")
         if var.causality != "parameter":
             article = "an" if var.causality[0] in "aeiou" else "a"
-            raise ScenarioError(f"{given}: {name} is {article} {var.causality} of the FMU, not a parameter")
+            # The description says what a calculated parameter follows from, so what to set instead.
+            raise ScenarioError(
+                f"{given}: {name} is {article} {var.causality} of the FMU, not a parameter ({name}: {var.description})"
+            )
         outside = range_error(var, value)
         if outside:
             raise ScenarioError(f"{given}: {outside} ({name}: {var.description})")

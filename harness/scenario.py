@@ -707,7 +707,10 @@ class Scenario:
             if var is None:
                 raise self._error("parameters", f"{name!r}: the FMU has no such parameter")
             if var.causality != "parameter":
-                raise self._error("parameters", f"{name!r} is a {var.causality} of the FMU, not a settable parameter")
+                raise self._error(
+                    "parameters",
+                    f"{name!r} is a {var.causality} of the FMU, not a settable parameter ({name}: {var.description})",
+                )
             outside = range_error(var, self.parameters[name])
             if outside:
                 raise self._error("parameters", f"{name!r}: {outside}")

@@ -95,9 +95,9 @@ class Arm:
     w3: float
     d3: float
     h3: float
-    lc1: float
-    lc2: float
-    lc3: float
+    lc1_offset: float
+    lc2_offset: float
+    lc3_offset: float
     g: float
     kf: tuple[float, float, float]
     q_min: tuple[float, float, float]
@@ -141,6 +141,15 @@ class Arm:
         """Link 3 with the glass."""
         return self.m3 + self.m_payload
 
+    def centres_of_mass(self) -> tuple[float, float, float]:
+        """(lc1, lc2, lc3): Table 4's h1/2 along y1, h2/2 along z2 from frame 2 and 2 h3/3 along y3, each moved by
+        its offset."""
+        return (
+            self.h1 / 2.0 + self.lc1_offset,
+            self.h2 / 2.0 + self.lc2_offset,
+            2.0 * self.h3 / 3.0 + self.lc3_offset,
+        )
+
     def inertias(self) -> tuple[float, float, float]:
         """(I1_33, I2_22, I3_33): each link's inertia about its centre of mass, axis parallel to z0 (Table 4)."""
         i1_33 = self.m1 * self.r1**2 / 12.0
@@ -158,15 +167,16 @@ class Arm:
         along x3, y3, z3.  The z0 components are the paper's (I1_33 = m1 r1^2/12 as printed).
         """
         i1_33, i2_22, i3_33 = self.inertias()
+        lc1, lc2, lc3 = self.centres_of_mass()
         cyl1_perp = self.m1 * (3.0 * self.r1**2 + self.h1**2) / 12.0
         cyl1_axis = self.m1 * self.r1**2 / 2.0
-        link1 = Body(self.m1, np.array([0.0, self.lc1, 0.0]), np.diag([cyl1_perp, cyl1_axis, i1_33]))
+        link1 = Body(self.m1, np.array([0.0, lc1, 0.0]), np.diag([cyl1_perp, cyl1_axis, i1_33]))
         # Frame 2: y2 = -z0, so I2_22 is the z0 inertia; the cylinder's axis is z2.
         cyl2_axis = self.m2 * self.r2**2 / 2.0
-        link2 = Body(self.m2, np.array([0.0, 0.0, self.lc2]), np.diag([i2_22, i2_22, cyl2_axis]))
+        link2 = Body(self.m2, np.array([0.0, 0.0, lc2]), np.diag([i2_22, i2_22, cyl2_axis]))
         m = self.m3t
         box = np.diag([m * (self.h3**2 + self.d3**2) / 12.0, m * (self.w3**2 + self.d3**2) / 12.0, i3_33])
-        link3 = Body(m, np.array([0.0, self.lc3, 0.0]), box)
+        link3 = Body(m, np.array([0.0, lc3, 0.0]), box)
         return link1, link2, link3
 
     # ------------------------------------------------------------------ kinematics

@@ -47,6 +47,9 @@ def test_fmi_versions_write_separate_files(tmp_path: Path) -> None:
         (["run", "lift", "--set", "m_paylod=1"], "no parameter 'm_paylod' (did you mean 'm_payload'?)"),
         (["run", "lift", "--set", "q_start=1"], "it is an array: set one element, q_start[1], q_start[2], q_start[3]"),
         (["run", "lift", "--set", "q[1]=1"], "--set q[1]=1: q[1] is an output of the FMU, not a parameter"),
+        (["run", "lift", "--set", "lc3=0.5"],
+         "--set lc3=0.5: lc3 is a calculatedParameter of the FMU, not a parameter (lc3: Centre of mass of link 3 "
+         "along y3: 2 h3/3 + lc3_offset (Table 4: 2 h3/3))"),
         (["run", "lift", "--set", "q_start[1]=0.5"], "the scenario sets the start in its [start] table"),
         (["run", "lift", "--set", "m_payload=-5"],
          "--set m_payload=-5: -5 is outside the FMU's range [0, 130] kg (m_payload: Mass of the glass panel carried "

@@ -225,9 +225,10 @@ def test_derivatives_match_newton_euler(
 
 
 def test_derivatives_follow_parameters(fmu_file: Path, model_description: ModelDescription) -> None:
-    """With friction, gravity and stop constants changed before initialisation, the FMU still agrees with RNE."""
+    """With friction, gravity, stop constants, geometry and the centres of mass (one through its dimension, one
+    through its offset) changed before initialisation, the FMU still agrees with RNE."""
     overrides = {"kf[1]": 7.0, "kf[2]": 0.5, "kf[3]": 3.0, "g": 1.62, "k_stop[2]": 2.0e5, "d_stop[3]": 50.0,
-                 "a2": 0.3, "lc3": 0.4, "m2": 20.0}
+                 "a2": 0.3, "h1": 0.8, "lc3_offset": -0.25, "m2": 20.0}
     arm = ne.Arm.from_model_description(model_description, overrides)
     inst = ModelExchange(fmu_file, model_description, overrides)
     rng = np.random.default_rng(7)

@@ -1,6 +1,6 @@
 """Physics of the Co-Simulation FMU through harness.plant.Plant, checked with the independent body model of
 tests/newton_euler.py: energy conservation, holding torque, tool pose, actuator clamp and flags, end stops,
-calculated inertias and the independence of two instances."""
+calculated centres of mass and inertias and the independence of two instances."""
 
 from __future__ import annotations
 
@@ -330,6 +330,44 @@ def test_calculated_inertias(model_description: ModelDescription) -> None:
         ]
         np.testing.assert_allclose(got, expected, rtol=1e-15)
         np.testing.assert_allclose(arm.inertias(), expected, rtol=1e-15)
+
+
+def test_calculated_centres_of_mass(model_description: ModelDescription) -> None:
+    """lc1, lc2, lc3 are Table 4's h1/2, h2/2, 2 h3/3 plus their offsets, recomputed here, for changed dimensions
+    and offsets; by default they are, bit for bit, the start values they had as free parameters."""
+    with Plant() as plant:
+        assert plant.get(["lc1", "lc2", "lc3"]) == [0.3135, 0.25, 0.6666666666666666]
+    cases: list[dict[str, float]] = [
+        {"h1": 0.8, "h2": 0.3, "h3": 1.4},
+        {"lc1_offset": 0.05, "lc2_offset": -0.1, "lc3_offset": -0.25},
+        {"h3": 0.6, "lc3_offset": 0.1},
+    ]
+    for overrides in cases:
+        arm = make_arm(model_description, overrides)
+        with Plant(parameters=overrides) as plant:
+            got = plant.get(["lc1", "lc2", "lc3"])
+        expected = [arm.h1 / 2.0 + arm.lc1_offset, arm.h2 / 2.0 + arm.lc2_offset, 2.0 * arm.h3 / 3.0 + arm.lc3_offset]
+        np.testing.assert_allclose(got, expected, rtol=1e-15)
+        np.testing.assert_allclose(arm.centres_of_mass(), expected, rtol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("parameters", "refused"),
+    [
+        ({"w3": 0.0, "h3": 0.0}, True),
+        ({"w3": 0.0, "h3": 0.0, "lc3_offset": 0.3}, False),
+        ({"w3": 0.0, "h3": 0.3, "lc3_offset": -0.2}, False),
+    ],
+)
+def test_link_3_inertia_check_takes_the_calculated_lc3(parameters: dict[str, float], refused: bool) -> None:
+    """Link 3 needs inertia about joint 3, I3_33 + m3t lc3^2 > 0, with lc3 = 2 h3/3 + lc3_offset: an offset alone
+    gives it some, and an lc3 of 0 leaves the box's own."""
+    if refused:
+        with pytest.raises(FMUCallError, match="link 3 has no inertia about joint 3"):
+            Plant(parameters=parameters)
+    else:
+        with Plant(parameters=parameters) as plant:
+            assert plant.get(["lc3"]) == [2.0 * parameters["h3"] / 3.0 + parameters["lc3_offset"]]
 
 
 def _command(k: int) -> tuple[float, float, float]:

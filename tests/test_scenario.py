@@ -355,6 +355,7 @@ def test_unknown_keys(tmp_path: Path, text: str, key: str, model_description: Mo
         ("start = 1\n" + MINIMAL, r": start: expected a table, got 1"),
         (MINIMAL + "[parameters]\nm_paylaod = 1.0\n", r": parameters: 'm_paylaod': the FMU has no such parameter"),
         (MINIMAL + "[parameters]\nI1_33 = 1.0\n", r": parameters: 'I1_33' is a calculatedParameter of the FMU"),
+        (MINIMAL + "[parameters]\nlc1 = 0.3\n", r": parameters: 'lc1' is a calculatedParameter .*h1/2 \+ lc1_offset"),
         (MINIMAL + '[parameters]\n"q[1]" = 1.0\n', r": parameters: 'q\[1\]' is a output of the FMU"),
         (MINIMAL + '[parameters]\nm_payload = "heavy"\n', r": parameters\.m_payload: expected a number"),
         (MINIMAL + "[parameters]\nm_payload = inf\n", r": parameters\.m_payload: must be finite"),

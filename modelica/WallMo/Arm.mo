@@ -24,12 +24,12 @@ model Arm "WallMo arm: revolute q1, prismatic q2, revolute q3, with actuator cla
   parameter Real w3(unit = "m", min = 0, max = 10) = 0.5 "Width of link 3 (Table 4)";
   parameter Real d3(unit = "m", min = 0, max = 10) = 0.15 "Depth of link 3 (Table 4)";
   parameter Real h3(unit = "m", min = 0, max = 10) = 1.0 "Height of link 3 (Table 4)";
-  parameter Real lc1(unit = "m", min = 0, max = 10) = 0.3135
-    "Centre of mass of link 1 along y1 (Table 4: h1/2)";
-  parameter Real lc2(unit = "m", min = 0, max = 10) = 0.25
-    "Centre of mass of link 2 along z2 from frame 2 (Table 4: h2/2)";
-  parameter Real lc3(unit = "m", min = 0, max = 10) = 0.6666666666666666
-    "Centre of mass of link 3 along y3 (Table 4: 2 h3/3)";
+  parameter Real lc1_offset(unit = "m", min = -10, max = 10) = 0.0
+    "Offset of link 1's centre of mass along y1 from Table 4's h1/2";
+  parameter Real lc2_offset(unit = "m", min = -10, max = 10) = 0.0
+    "Offset of link 2's centre of mass along z2 from Table 4's h2/2";
+  parameter Real lc3_offset(unit = "m", min = -10, max = 10) = 0.0
+    "Offset of link 3's centre of mass along y3 from Table 4's 2 h3/3";
   parameter Real kf[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}, each min = 0, each max = 1e4) = {2.0, 2.0, 0.6}
     "Viscous friction of joint i (Table 4)";
   parameter Real g(unit = "m/s2", min = 0, max = 20) = 9.81 "Gravity, acting along -y of the base frame";
@@ -64,7 +64,14 @@ model Arm "WallMo arm: revolute q1, prismatic q2, revolute q3, with actuator cla
     min = {-10, -5, -10}, max = {10, 5, 10}) = {0.0, 0.0, 0.0}
     "Initial velocity of joint i";
 
-  // Calculated parameters: the inertias of Table 4 about the centres of mass, axis z0
+  // Calculated parameters: the centres of mass from the dimensions (Table 4) and the offsets, and the inertias of
+  // Table 4 about them, axis z0
+  final parameter Real lc1(unit = "m") = h1/2 + lc1_offset
+    "Centre of mass of link 1 along y1: h1/2 + lc1_offset (Table 4: h1/2)";
+  final parameter Real lc2(unit = "m") = h2/2 + lc2_offset
+    "Centre of mass of link 2 along z2 from frame 2: h2/2 + lc2_offset (Table 4: h2/2)";
+  final parameter Real lc3(unit = "m") = 2*h3/3 + lc3_offset
+    "Centre of mass of link 3 along y3: 2 h3/3 + lc3_offset (Table 4: 2 h3/3)";
   final parameter Real I1_33(unit = "kg.m2") = m1*r1^2/12
     "Inertia of link 1 about its centre of mass, axis z0: m1 r1^2/12 (Table 4)";
   final parameter Real I2_22(unit = "kg.m2") = m2*(3*r2^2 + h2^2)/12
