@@ -30,6 +30,63 @@ typedef enum {
 /* Where the values of variables can be read (FMI 2.0 tables 3.2.3 and 4.2.4). */
 #define READABLE (InitializationMode | EventMode | ContinuousTimeMode | StepComplete | StepFailed | StepCanceled | \
                   Terminated | Error)
+#define ME_READABLE (InitializationMode | EventMode | ContinuousTimeMode | Terminated | Error)
+/* Where a Real may be set; which variable in which state is the core's wmi_settable (FMI 2.0 tables 3.2.3 and
+ * 4.2.4 say the same as FMI 3.0). */
+#define SET_STATES (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepComplete)
+/* In Continuous-Time Mode only continuous Real inputs may change (FMI 2.0 table 3.2.3). */
+#define SET_DISCRETE_STATES (Instantiated | InitializationMode | EventMode | StepComplete)
+#define STATUS_STATES (StepComplete | StepFailed | StepCanceled | Terminated)
+
+/* The state machine in one table: every function that takes an instance, the machine states it may be called in
+ * (FMI 2.0 tables 3.2.3 and 4.2.4) and the interface types that have it.  fmi2FreeInstance, allowed in every
+ * state, is the one function that checks nothing. */
+#define FMI2_CALLS(X)                                                                                       \
+    X(fmi2SetDebugLogging, ANY_STATE, WM_BOTH)                                                              \
+    X(fmi2SetupExperiment, Instantiated, WM_BOTH)                                                           \
+    X(fmi2EnterInitializationMode, Instantiated, WM_BOTH)                                                   \
+    X(fmi2ExitInitializationMode, InitializationMode, WM_BOTH)                                              \
+    X(fmi2Terminate, EventMode | ContinuousTimeMode | StepComplete | StepFailed, WM_BOTH)                   \
+    X(fmi2Reset, ANY_STATE, WM_BOTH)                                                                        \
+    X(fmi2GetReal, READABLE, WM_BOTH)                                                                       \
+    X(fmi2GetBoolean, READABLE, WM_BOTH)                                                                    \
+    X(fmi2GetInteger, READABLE, WM_BOTH)                                                                    \
+    X(fmi2GetString, READABLE, WM_BOTH)                                                                     \
+    X(fmi2SetReal, SET_STATES, WM_BOTH)                                                                     \
+    X(fmi2SetBoolean, SET_DISCRETE_STATES, WM_BOTH)                                                         \
+    X(fmi2SetInteger, SET_DISCRETE_STATES, WM_BOTH)                                                         \
+    X(fmi2SetString, SET_DISCRETE_STATES, WM_BOTH)                                                          \
+    X(fmi2GetFMUstate, ANY_STATE, WM_BOTH)                                                                  \
+    X(fmi2SetFMUstate, ANY_STATE, WM_BOTH)                                                                  \
+    X(fmi2FreeFMUstate, ANY_STATE, WM_BOTH)                                                                 \
+    X(fmi2SerializedFMUstateSize, ANY_STATE, WM_BOTH)                                                       \
+    X(fmi2SerializeFMUstate, ANY_STATE, WM_BOTH)                                                            \
+    X(fmi2DeSerializeFMUstate, ANY_STATE, WM_BOTH)                                                          \
+    X(fmi2GetDirectionalDerivative, READABLE, WM_BOTH)                                                      \
+    /* Model Exchange */                                                                                    \
+    X(fmi2EnterEventMode, EventMode | ContinuousTimeMode, WM_ME)                                            \
+    X(fmi2NewDiscreteStates, EventMode, WM_ME)                                                              \
+    X(fmi2EnterContinuousTimeMode, EventMode, WM_ME)                                                        \
+    X(fmi2CompletedIntegratorStep, ContinuousTimeMode, WM_ME)                                               \
+    X(fmi2SetTime, EventMode | ContinuousTimeMode, WM_ME)                                                   \
+    X(fmi2SetContinuousStates, ContinuousTimeMode, WM_ME)                                                   \
+    X(fmi2GetDerivatives, ME_READABLE, WM_ME)                                                               \
+    X(fmi2GetEventIndicators, ME_READABLE, WM_ME)                                                           \
+    X(fmi2GetContinuousStates, ME_READABLE, WM_ME)                                                          \
+    X(fmi2GetNominalsOfContinuousStates, Instantiated | ME_READABLE, WM_ME)                                 \
+    /* Co-Simulation; doStep never returns fmi2Pending, so no step is ever in progress to cancel */         \
+    X(fmi2DoStep, StepComplete, WM_CS)                                                                      \
+    X(fmi2CancelStep, 0, WM_CS)                                                                             \
+    X(fmi2SetRealInputDerivatives, Instantiated | InitializationMode | StepComplete, WM_CS)                 \
+    X(fmi2GetRealOutputDerivatives, StepComplete | StepFailed | StepCanceled | Terminated | Error, WM_CS)   \
+    X(fmi2GetStatus, STATUS_STATES, WM_CS)                                                                  \
+    X(fmi2GetRealStatus, STATUS_STATES, WM_CS)                                                              \
+    X(fmi2GetIntegerStatus, STATUS_STATES, WM_CS)                                                           \
+    X(fmi2GetBooleanStatus, STATUS_STATES, WM_CS)                                                           \
+    X(fmi2GetStringStatus, STATUS_STATES, WM_CS)
+
+enum { FMI2_CALLS(WM_CALL_ID) N_CALLS };
+static const WmCallRule calls[N_CALLS] = {FMI2_CALLS(WM_CALL_RULE)};
 
 /* The core logs with its own statuses; they must mean the same as FMI 2.0's (a negative array size if not). */
 typedef char status_values_match[(WM_OK == (int)fmi2OK && WM_WARNING == (int)fmi2Warning &&
@@ -87,11 +144,11 @@ static const WmLayer fmi2_layer = {
     release,
 };
 
-/* The entry of every function that takes an instance. */
-#define BEGIN(function, states, types)                   \
-    WmInstance *c = (WmInstance *)component;             \
-    if (!c) return fmi2Error;                            \
-    if (!wmi_allowed(c, function, states, types)) return fmi2Error
+/* The entry of every function that takes an instance: its row of the state machine. */
+#define BEGIN(function)                          \
+    WmInstance *c = (WmInstance *)component;     \
+    if (!c) return fmi2Error;                    \
+    if (!wmi_allowed(c, &calls[F_##function])) return fmi2Error
 
 #define REQUIRE(cond, ...) \
     if (!(cond)) return (wmi_fail(c, __VA_ARGS__), fmi2Error)
@@ -159,14 +216,14 @@ void fmi2FreeInstance(fmi2Component component) {
 
 fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    BEGIN("fmi2SetDebugLogging", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2SetDebugLogging);
     /* INT_MAX: FMI 2.0's message has always quoted the whole name. */
     return STATUS(wmi_set_debug_logging(c, "fmi2SetDebugLogging", loggingOn, nCategories, categories, INT_MAX));
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
-    BEGIN("fmi2SetupExperiment", Instantiated, WM_BOTH);
+    BEGIN(fmi2SetupExperiment);
     if (!wmi_check_experiment(c, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime, stopTimeDefined,
                               stopTime))
         return fmi2Error;
@@ -175,7 +232,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
-    BEGIN("fmi2EnterInitializationMode", Instantiated, WM_BOTH);
+    BEGIN(fmi2EnterInitializationMode);
     if (!wmi_check_parameters(c, "fmi2EnterInitializationMode")) return fmi2Error;
     c->state = InitializationMode;
     c->initial_stale = true;
@@ -183,20 +240,20 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
-    BEGIN("fmi2ExitInitializationMode", InitializationMode, WM_BOTH);
+    BEGIN(fmi2ExitInitializationMode);
     if (!wmi_exit_initialization(c, "fmi2ExitInitializationMode")) return fmi2Error;
     c->state = c->type == WM_ME ? EventMode : StepComplete;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component component) {
-    BEGIN("fmi2Terminate", EventMode | ContinuousTimeMode | StepComplete | StepFailed, WM_BOTH);
+    BEGIN(fmi2Terminate);
     c->state = Terminated;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component component) {
-    BEGIN("fmi2Reset", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2Reset);
     wmi_reset(c);
     return fmi2OK;
 }
@@ -207,7 +264,7 @@ fmi2Status fmi2Reset(fmi2Component component) {
     REQUIRE((nvr) == 0 || (vr && (values)), "%s: vr or value is NULL with nvr = %zu", function, (nvr))
 
 fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    BEGIN("fmi2GetReal", READABLE, WM_BOTH);
+    BEGIN(fmi2GetReal);
     CHECK_ARRAYS("fmi2GetReal", nvr, value);
     wmi_refresh(c);
     for (size_t i = 0; i < nvr; i++) {
@@ -220,7 +277,7 @@ fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], s
 
 fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    BEGIN("fmi2GetBoolean", READABLE, WM_BOTH);
+    BEGIN(fmi2GetBoolean);
     CHECK_ARRAYS("fmi2GetBoolean", nvr, value);
     wmi_refresh(c);
     for (size_t i = 0; i < nvr; i++) {
@@ -233,7 +290,7 @@ fmi2Status fmi2GetBoolean(fmi2Component component, const fmi2ValueReference vr[]
 
 fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    BEGIN("fmi2GetInteger", READABLE, WM_BOTH);
+    BEGIN(fmi2GetInteger);
     CHECK_ARRAYS("fmi2GetInteger", nvr, value);
     REQUIRE(nvr == 0, "fmi2GetInteger: %u is not the value reference of an Integer (the FMU has none)",
             (unsigned)vr[0]);
@@ -241,19 +298,16 @@ fmi2Status fmi2GetInteger(fmi2Component component, const fmi2ValueReference vr[]
 }
 
 fmi2Status fmi2GetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
-    BEGIN("fmi2GetString", READABLE, WM_BOTH);
+    BEGIN(fmi2GetString);
     CHECK_ARRAYS("fmi2GetString", nvr, value);
     REQUIRE(nvr == 0, "fmi2GetString: %u is not the value reference of a String (the FMU has none)",
             (unsigned)vr[0]);
     return fmi2OK;
 }
 
-/* Which variable may be set in which state is the core's wmi_settable (FMI 2.0 tables 3.2.3 and 4.2.4 say the
- * same as FMI 3.0); the value reference of FMI 2.0 is the row of the table. */
-#define SET_STATES (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepComplete)
-
+/* The value reference of FMI 2.0 is the row of the variables table. */
 fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
-    BEGIN("fmi2SetReal", SET_STATES, WM_BOTH);
+    BEGIN(fmi2SetReal);
     CHECK_ARRAYS("fmi2SetReal", nvr, value);
     /* Check every value first so that a rejected call changes nothing. */
     bool parameter_set = false;
@@ -268,12 +322,9 @@ fmi2Status fmi2SetReal(fmi2Component component, const fmi2ValueReference vr[], s
     return STATUS(wmi_reals_set(c, "fmi2SetReal", parameter_set));
 }
 
-/* In Continuous-Time Mode only continuous Real inputs may change (FMI 2.0 table 3.2.3). */
-#define SET_DISCRETE_STATES (Instantiated | InitializationMode | EventMode | StepComplete)
-
 fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    BEGIN("fmi2SetBoolean", SET_DISCRETE_STATES, WM_BOTH);
+    BEGIN(fmi2SetBoolean);
     CHECK_ARRAYS("fmi2SetBoolean", nvr, value);
     for (size_t i = 0; i < nvr; i++) {
         REQUIRE(wmi_boolean_ptr(&c->model, vr[i]), "fmi2SetBoolean: %u is not the value reference of a Boolean",
@@ -285,7 +336,7 @@ fmi2Status fmi2SetBoolean(fmi2Component component, const fmi2ValueReference vr[]
 
 fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    BEGIN("fmi2SetInteger", SET_DISCRETE_STATES, WM_BOTH);
+    BEGIN(fmi2SetInteger);
     CHECK_ARRAYS("fmi2SetInteger", nvr, value);
     REQUIRE(nvr == 0, "fmi2SetInteger: %u is not the value reference of an Integer (the FMU has none)",
             (unsigned)vr[0]);
@@ -294,7 +345,7 @@ fmi2Status fmi2SetInteger(fmi2Component component, const fmi2ValueReference vr[]
 
 fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
-    BEGIN("fmi2SetString", SET_DISCRETE_STATES, WM_BOTH);
+    BEGIN(fmi2SetString);
     CHECK_ARRAYS("fmi2SetString", nvr, value);
     REQUIRE(nvr == 0, "fmi2SetString: %u is not the value reference of a String (the FMU has none)",
             (unsigned)vr[0]);
@@ -305,25 +356,25 @@ fmi2Status fmi2SetString(fmi2Component component, const fmi2ValueReference vr[],
  * The format, its checks and the restore are the core's (instance.c); here are FMI 2.0's arguments. */
 
 fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2GetFMUstate", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2GetFMUstate);
     REQUIRE(FMUstate, "fmi2GetFMUstate: FMUstate is NULL");
     return STATUS(wmi_get_state(c, "fmi2GetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
-    BEGIN("fmi2SetFMUstate", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2SetFMUstate);
     REQUIRE(FMUstate, "fmi2SetFMUstate: FMUstate is NULL");
     return STATUS(wmi_set_state(c, "fmi2SetFMUstate", FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2FreeFMUstate", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2FreeFMUstate);
     wmi_free_state(c, FMUstate);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUstate, size_t *size) {
-    BEGIN("fmi2SerializedFMUstateSize", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2SerializedFMUstateSize);
     REQUIRE(FMUstate && size, "fmi2SerializedFMUstateSize: FMUstate or size is NULL");
     *size = wmi_state_size();
     return fmi2OK;
@@ -331,14 +382,14 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component component, fmi2FMUstate FMUs
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component component, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size) {
-    BEGIN("fmi2SerializeFMUstate", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2SerializeFMUstate);
     REQUIRE(FMUstate && serializedState, "fmi2SerializeFMUstate: FMUstate or serializedState is NULL");
     return STATUS(wmi_serialize_state(c, "fmi2SerializeFMUstate", FMUstate, serializedState, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    BEGIN("fmi2DeSerializeFMUstate", ANY_STATE, WM_BOTH);
+    BEGIN(fmi2DeSerializeFMUstate);
     REQUIRE(serializedState && FMUstate, "fmi2DeSerializeFMUstate: serializedState or FMUstate is NULL");
     return STATUS(wmi_deserialize_state(c, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
 }
@@ -348,7 +399,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component component, const fmi2Byte seria
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    BEGIN("fmi2GetDirectionalDerivative", READABLE, WM_BOTH);
+    BEGIN(fmi2GetDirectionalDerivative);
     REQUIRE((nUnknown == 0 || (vUnknown_ref && dvUnknown)) && (nKnown == 0 || (vKnown_ref && dvKnown)),
             "fmi2GetDirectionalDerivative: an array argument is NULL");
     /* A value reference of FMI 2.0 is a row of the table. */
@@ -375,13 +426,13 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2Value
 /* ---------------------------------------------------------------- Model Exchange */
 
 fmi2Status fmi2EnterEventMode(fmi2Component component) {
-    BEGIN("fmi2EnterEventMode", EventMode | ContinuousTimeMode, WM_ME);
+    BEGIN(fmi2EnterEventMode);
     c->state = EventMode;
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo *eventInfo) {
-    BEGIN("fmi2NewDiscreteStates", EventMode, WM_ME);
+    BEGIN(fmi2NewDiscreteStates);
     REQUIRE(eventInfo, "fmi2NewDiscreteStates: eventInfo is NULL");
     wmi_log_flag_changes(c);
     eventInfo->newDiscreteStatesNeeded = fmi2False;
@@ -394,7 +445,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo *eventIn
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component component) {
-    BEGIN("fmi2EnterContinuousTimeMode", EventMode, WM_ME);
+    BEGIN(fmi2EnterContinuousTimeMode);
     c->state = ContinuousTimeMode;
     return fmi2OK;
 }
@@ -402,7 +453,7 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component component) {
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component component, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi2CompletedIntegratorStep", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi2CompletedIntegratorStep);
     REQUIRE(enterEventMode && terminateSimulation,
             "fmi2CompletedIntegratorStep: enterEventMode or terminateSimulation is NULL");
     *enterEventMode = fmi2False;
@@ -411,7 +462,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component component, fmi2Boolean noSe
 }
 
 fmi2Status fmi2SetTime(fmi2Component component, fmi2Real time) {
-    BEGIN("fmi2SetTime", EventMode | ContinuousTimeMode, WM_ME);
+    BEGIN(fmi2SetTime);
     REQUIRE(isfinite(time), "fmi2SetTime: time %g is not a finite number", time);
     c->model.time = time;
     return fmi2OK;
@@ -422,36 +473,34 @@ fmi2Status fmi2SetTime(fmi2Component component, fmi2Real time) {
     if (!wmi_check_count(c, function, n, expected)) return fmi2Error
 
 fmi2Status fmi2SetContinuousStates(fmi2Component component, const fmi2Real x[], size_t nx) {
-    BEGIN("fmi2SetContinuousStates", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi2SetContinuousStates);
     CHECK_NX("fmi2SetContinuousStates", x, nx, WM_NX);
     return STATUS(wmi_set_continuous_states(c, "fmi2SetContinuousStates", x, nx));
 }
 
-#define ME_READABLE (InitializationMode | EventMode | ContinuousTimeMode | Terminated | Error)
-
 fmi2Status fmi2GetDerivatives(fmi2Component component, fmi2Real derivatives[], size_t nx) {
-    BEGIN("fmi2GetDerivatives", ME_READABLE, WM_ME);
+    BEGIN(fmi2GetDerivatives);
     CHECK_NX("fmi2GetDerivatives", derivatives, nx, WM_NX);
     wmi_get_derivatives(c, derivatives);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicators[], size_t ni) {
-    BEGIN("fmi2GetEventIndicators", ME_READABLE, WM_ME);
+    BEGIN(fmi2GetEventIndicators);
     CHECK_NX("fmi2GetEventIndicators", eventIndicators, ni, WM_NZ);
     wmi_get_event_indicators(c, eventIndicators);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component component, fmi2Real x[], size_t nx) {
-    BEGIN("fmi2GetContinuousStates", ME_READABLE, WM_ME);
+    BEGIN(fmi2GetContinuousStates);
     CHECK_NX("fmi2GetContinuousStates", x, nx, WM_NX);
     wmi_get_continuous_states(c, x);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component component, fmi2Real x_nominal[], size_t nx) {
-    BEGIN("fmi2GetNominalsOfContinuousStates", Instantiated | ME_READABLE, WM_ME);
+    BEGIN(fmi2GetNominalsOfContinuousStates);
     CHECK_NX("fmi2GetNominalsOfContinuousStates", x_nominal, nx, WM_NX);
     wmi_get_nominals(x_nominal);
     return fmi2OK;
@@ -462,13 +511,12 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component component, fmi2Real x
 fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentCommunicationPoint) {
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
-    BEGIN("fmi2DoStep", StepComplete, WM_CS);
+    BEGIN(fmi2DoStep);
     return STATUS(wmi_do_step(c, "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component component) {
-    /* doStep never returns fmi2Pending, so no step is ever in progress and no state allows this call. */
-    BEGIN("fmi2CancelStep", 0, WM_CS);
+    BEGIN(fmi2CancelStep);
     return fmi2OK;
 }
 
@@ -477,7 +525,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueR
     (void)vr;
     (void)order;
     (void)value;
-    BEGIN("fmi2SetRealInputDerivatives", Instantiated | InitializationMode | StepComplete, WM_CS);
+    BEGIN(fmi2SetRealInputDerivatives);
     REQUIRE(nvr == 0, "fmi2SetRealInputDerivatives: the FMU does not interpolate inputs (canInterpolateInputs=false)");
     return fmi2OK;
 }
@@ -487,22 +535,20 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2Value
     (void)vr;
     (void)order;
     (void)value;
-    BEGIN("fmi2GetRealOutputDerivatives", StepComplete | StepFailed | StepCanceled | Terminated | Error, WM_CS);
+    BEGIN(fmi2GetRealOutputDerivatives);
     REQUIRE(nvr == 0, "fmi2GetRealOutputDerivatives: the FMU gives no output derivatives (maxOutputDerivativeOrder=0)");
     return fmi2OK;
 }
 
-#define STATUS_STATES (StepComplete | StepFailed | StepCanceled | Terminated)
-
 fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
-    BEGIN("fmi2GetStatus", STATUS_STATES, WM_CS);
+    BEGIN(fmi2GetStatus);
     REQUIRE(value, "fmi2GetStatus: value is NULL");
     (void)s; /* only fmi2DoStepStatus is defined for fmi2Status, and it needs a pending step */
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
-    BEGIN("fmi2GetRealStatus", STATUS_STATES, WM_CS);
+    BEGIN(fmi2GetRealStatus);
     REQUIRE(value, "fmi2GetRealStatus: value is NULL");
     if (s != fmi2LastSuccessfulTime) return fmi2Discard;
     *value = c->model.time;
@@ -510,14 +556,14 @@ fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fm
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
-    BEGIN("fmi2GetIntegerStatus", STATUS_STATES, WM_CS);
+    BEGIN(fmi2GetIntegerStatus);
     REQUIRE(value, "fmi2GetIntegerStatus: value is NULL");
     (void)s;
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
-    BEGIN("fmi2GetBooleanStatus", STATUS_STATES, WM_CS);
+    BEGIN(fmi2GetBooleanStatus);
     REQUIRE(value, "fmi2GetBooleanStatus: value is NULL");
     if (s != fmi2Terminated) return fmi2Discard;
     *value = fmi2False;
@@ -525,7 +571,7 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s,
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
-    BEGIN("fmi2GetStringStatus", STATUS_STATES, WM_CS);
+    BEGIN(fmi2GetStringStatus);
     REQUIRE(value, "fmi2GetStringStatus: value is NULL");
     (void)s;
     return fmi2Discard;

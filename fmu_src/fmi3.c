@@ -31,6 +31,97 @@ typedef enum {
 
 #define ANY_STATE (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepMode | Terminated | Error)
 #define READABLE (InitializationMode | EventMode | ContinuousTimeMode | StepMode | Terminated | Error)
+#define ME_READABLE (InitializationMode | EventMode | ContinuousTimeMode | Terminated | Error)
+/* Where a Float64 may be set; which row in which state is the core's wmi_settable (FMI 3.0: parameters before
+ * initialisation ends, tunable ones in Event and Step Mode; inputs in every state the setter allows). */
+#define SET_STATES (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepMode)
+/* In Continuous-Time Mode only continuous inputs may change; the FMU's Booleans are all outputs. */
+#define DISCRETE_SET_STATES (Instantiated | InitializationMode | EventMode | StepMode)
+
+/* The state machine in one table: every function that takes an instance, the machine states it may be called in
+ * and the interface types that have it.  fmi3FreeInstance, allowed in every state, is the one function that
+ * checks nothing. */
+#define FMI3_CALLS(X)                                                                                       \
+    X(fmi3SetDebugLogging, ANY_STATE, WM_BOTH)                                                              \
+    X(fmi3EnterInitializationMode, Instantiated, WM_BOTH)                                                   \
+    X(fmi3ExitInitializationMode, InitializationMode, WM_BOTH)                                              \
+    /* Co-Simulation has no Event Mode here (hasEventMode=false) */                                         \
+    X(fmi3EnterEventMode, ContinuousTimeMode, WM_ME)                                                        \
+    X(fmi3Terminate, EventMode | ContinuousTimeMode | StepMode, WM_BOTH)                                    \
+    X(fmi3Reset, ANY_STATE, WM_BOTH)                                                                        \
+    X(fmi3GetFloat64, READABLE, WM_BOTH)                                                                    \
+    X(fmi3GetBoolean, READABLE, WM_BOTH)                                                                    \
+    X(fmi3SetFloat64, SET_STATES, WM_BOTH)                                                                  \
+    X(fmi3SetBoolean, DISCRETE_SET_STATES, WM_BOTH)                                                         \
+    /* the types of which the FMU has no variable */                                                        \
+    X(fmi3GetFloat32, READABLE, WM_BOTH)                                                                    \
+    X(fmi3SetFloat32, SET_STATES, WM_BOTH)                                                                  \
+    X(fmi3GetInt8, READABLE, WM_BOTH)                                                                       \
+    X(fmi3SetInt8, DISCRETE_SET_STATES, WM_BOTH)                                                            \
+    X(fmi3GetUInt8, READABLE, WM_BOTH)                                                                      \
+    X(fmi3SetUInt8, DISCRETE_SET_STATES, WM_BOTH)                                                           \
+    X(fmi3GetInt16, READABLE, WM_BOTH)                                                                      \
+    X(fmi3SetInt16, DISCRETE_SET_STATES, WM_BOTH)                                                           \
+    X(fmi3GetUInt16, READABLE, WM_BOTH)                                                                     \
+    X(fmi3SetUInt16, DISCRETE_SET_STATES, WM_BOTH)                                                          \
+    X(fmi3GetInt32, READABLE, WM_BOTH)                                                                      \
+    X(fmi3SetInt32, DISCRETE_SET_STATES, WM_BOTH)                                                           \
+    X(fmi3GetUInt32, READABLE, WM_BOTH)                                                                     \
+    X(fmi3SetUInt32, DISCRETE_SET_STATES, WM_BOTH)                                                          \
+    X(fmi3GetInt64, READABLE, WM_BOTH)                                                                      \
+    X(fmi3SetInt64, DISCRETE_SET_STATES, WM_BOTH)                                                           \
+    X(fmi3GetUInt64, READABLE, WM_BOTH)                                                                     \
+    X(fmi3SetUInt64, DISCRETE_SET_STATES, WM_BOTH)                                                          \
+    X(fmi3GetString, READABLE, WM_BOTH)                                                                     \
+    X(fmi3SetString, DISCRETE_SET_STATES, WM_BOTH)                                                          \
+    X(fmi3GetBinary, READABLE, WM_BOTH)                                                                     \
+    X(fmi3SetBinary, DISCRETE_SET_STATES, WM_BOTH)                                                          \
+    /* clocks: the FMU has none, and says so in any state */                                                \
+    X(fmi3GetClock, ANY_STATE, WM_BOTH)                                                                     \
+    X(fmi3SetClock, ANY_STATE, WM_BOTH)                                                                     \
+    X(fmi3GetIntervalDecimal, ANY_STATE, WM_BOTH)                                                           \
+    X(fmi3GetIntervalFraction, ANY_STATE, WM_BOTH)                                                          \
+    X(fmi3GetShiftDecimal, ANY_STATE, WM_BOTH)                                                              \
+    X(fmi3GetShiftFraction, ANY_STATE, WM_BOTH)                                                             \
+    X(fmi3SetIntervalDecimal, ANY_STATE, WM_BOTH)                                                           \
+    X(fmi3SetIntervalFraction, ANY_STATE, WM_BOTH)                                                          \
+    X(fmi3SetShiftDecimal, ANY_STATE, WM_BOTH)                                                              \
+    X(fmi3SetShiftFraction, ANY_STATE, WM_BOTH)                                                             \
+    /* no clocks to evaluate; Configuration Mode is for structural parameters, which the FMU has not */     \
+    X(fmi3EvaluateDiscreteStates, 0, WM_BOTH)                                                               \
+    X(fmi3EnterConfigurationMode, 0, WM_BOTH)                                                               \
+    X(fmi3ExitConfigurationMode, 0, WM_BOTH)                                                                \
+    X(fmi3GetNumberOfVariableDependencies, ANY_STATE, WM_BOTH)                                              \
+    X(fmi3GetVariableDependencies, ANY_STATE, WM_BOTH)                                                      \
+    X(fmi3GetFMUState, ANY_STATE, WM_BOTH)                                                                  \
+    X(fmi3SetFMUState, ANY_STATE, WM_BOTH)                                                                  \
+    X(fmi3FreeFMUState, ANY_STATE, WM_BOTH)                                                                 \
+    X(fmi3SerializedFMUStateSize, ANY_STATE, WM_BOTH)                                                       \
+    X(fmi3SerializeFMUState, ANY_STATE, WM_BOTH)                                                            \
+    X(fmi3DeserializeFMUState, ANY_STATE, WM_BOTH)                                                          \
+    X(fmi3GetDirectionalDerivative, READABLE, WM_BOTH)                                                      \
+    X(fmi3GetAdjointDerivative, READABLE, WM_BOTH)                                                          \
+    /* Model Exchange (Event Mode is Model Exchange's alone here) */                                        \
+    X(fmi3UpdateDiscreteStates, EventMode, WM_BOTH)                                                         \
+    X(fmi3EnterContinuousTimeMode, EventMode, WM_ME)                                                        \
+    X(fmi3CompletedIntegratorStep, ContinuousTimeMode, WM_ME)                                               \
+    X(fmi3SetTime, ContinuousTimeMode, WM_ME)                                                               \
+    X(fmi3SetContinuousStates, ContinuousTimeMode, WM_ME)                                                   \
+    X(fmi3GetContinuousStateDerivatives, ME_READABLE, WM_ME)                                                \
+    X(fmi3GetEventIndicators, ME_READABLE, WM_ME)                                                           \
+    X(fmi3GetContinuousStates, ME_READABLE, WM_ME)                                                          \
+    X(fmi3GetNominalsOfContinuousStates, Instantiated | ME_READABLE, WM_ME)                                 \
+    X(fmi3GetNumberOfEventIndicators, ANY_STATE, WM_ME)                                                     \
+    X(fmi3GetNumberOfContinuousStates, ANY_STATE, WM_ME)                                                    \
+    /* Co-Simulation: Step Mode is entered only from Event Mode, which Co-Simulation never enters here */   \
+    X(fmi3EnterStepMode, 0, WM_CS)                                                                          \
+    X(fmi3GetOutputDerivatives, StepMode | Terminated | Error, WM_CS)                                       \
+    X(fmi3DoStep, StepMode, WM_CS)                                                                          \
+    /* Scheduled Execution: not supported */                                                                \
+    X(fmi3ActivateModelPartition, 0, 0)
+
+enum { FMI3_CALLS(WM_CALL_ID) N_CALLS };
+static const WmCallRule calls[N_CALLS] = {FMI3_CALLS(WM_CALL_RULE)};
 
 /* The core logs with its own statuses; they must mean the same as FMI 3.0's (a negative array size if not). */
 typedef char status_values_match[(WM_OK == (int)fmi3OK && WM_WARNING == (int)fmi3Warning &&
@@ -97,10 +188,11 @@ static const WmLayer fmi3_layer = {
     release,
 };
 
-#define BEGIN(function, states, types)     \
-    WmInstance *c = (WmInstance *)instance; \
-    if (!c) return fmi3Error;              \
-    if (!wmi_allowed(c, function, states, types)) return fmi3Error
+/* The entry of every function that takes an instance: its row of the state machine. */
+#define BEGIN(function)                          \
+    WmInstance *c = (WmInstance *)instance;      \
+    if (!c) return fmi3Error;                    \
+    if (!wmi_allowed(c, &calls[F_##function])) return fmi3Error
 
 #define REQUIRE(cond, ...) \
     if (!(cond)) return (wmi_fail(c, __VA_ARGS__), fmi3Error)
@@ -239,7 +331,7 @@ void fmi3FreeInstance(fmi3Instance instance) {
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    BEGIN("fmi3SetDebugLogging", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3SetDebugLogging);
     /* 100: a rejected name is quoted no longer than FMI 3.0's message always quoted it. */
     return STATUS(wmi_set_debug_logging(c, "fmi3SetDebugLogging", loggingOn, nCategories, categories, 100));
 }
@@ -248,7 +340,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
-    BEGIN("fmi3EnterInitializationMode", Instantiated, WM_BOTH);
+    BEGIN(fmi3EnterInitializationMode);
     if (!wmi_check_experiment(c, "fmi3EnterInitializationMode", toleranceDefined, tolerance, startTime,
                               stopTimeDefined, stopTime))
         return fmi3Error;
@@ -260,27 +352,26 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
-    BEGIN("fmi3ExitInitializationMode", InitializationMode, WM_BOTH);
+    BEGIN(fmi3ExitInitializationMode);
     if (!wmi_exit_initialization(c, "fmi3ExitInitializationMode")) return fmi3Error;
     c->state = c->type == WM_ME ? EventMode : StepMode;
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
-    /* Co-Simulation has no Event Mode here (hasEventMode=false): the call is refused for it. */
-    BEGIN("fmi3EnterEventMode", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi3EnterEventMode);
     c->state = EventMode;
     return fmi3OK;
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
-    BEGIN("fmi3Terminate", EventMode | ContinuousTimeMode | StepMode, WM_BOTH);
+    BEGIN(fmi3Terminate);
     c->state = Terminated;
     return fmi3OK;
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
-    BEGIN("fmi3Reset", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3Reset);
     wmi_reset(c);
     /* FMI 3.0's reset has always also forgotten the stop time's value, which FMU states hold. */
     c->stop_time = 0.0;
@@ -329,7 +420,7 @@ static bool count_values(WmInstance *c, const char *function, const fmi3ValueRef
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
-    BEGIN("fmi3GetFloat64", READABLE, WM_BOTH);
+    BEGIN(fmi3GetFloat64);
     CHECK_ARRAYS("fmi3GetFloat64", nvr, values, nValues);
     if (!count_values(c, "fmi3GetFloat64", vr, nvr, true, nValues, true)) return fmi3Error;
     wmi_refresh(c);
@@ -349,7 +440,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
                           size_t nValues) {
-    BEGIN("fmi3GetBoolean", READABLE, WM_BOTH);
+    BEGIN(fmi3GetBoolean);
     CHECK_ARRAYS("fmi3GetBoolean", nvr, values, nValues);
     if (!count_values(c, "fmi3GetBoolean", vr, nvr, false, nValues, false)) return fmi3Error;
     wmi_refresh(c);
@@ -362,13 +453,9 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     return fmi3OK;
 }
 
-/* Which row may be set in which state is the core's wmi_settable (FMI 3.0: parameters before initialisation ends,
- * tunable ones in Event and Step Mode; inputs in every state the setter allows). */
-#define SET_STATES (Instantiated | InitializationMode | EventMode | ContinuousTimeMode | StepMode)
-
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Float64 values[], size_t nValues) {
-    BEGIN("fmi3SetFloat64", SET_STATES, WM_BOTH);
+    BEGIN(fmi3SetFloat64);
     CHECK_ARRAYS("fmi3SetFloat64", nvr, values, nValues);
     if (!count_values(c, "fmi3SetFloat64", vr, nvr, true, nValues, false)) return fmi3Error;
     /* Check every value first so that a rejected call changes nothing. */
@@ -393,10 +480,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     return STATUS(wmi_reals_set(c, "fmi3SetFloat64", parameter_set));
 }
 
-/* In Continuous-Time Mode only continuous inputs may change; the FMU's Booleans are all outputs. */
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Boolean values[], size_t nValues) {
-    BEGIN("fmi3SetBoolean", Instantiated | InitializationMode | EventMode | StepMode, WM_BOTH);
+    BEGIN(fmi3SetBoolean);
     CHECK_ARRAYS("fmi3SetBoolean", nvr, values, nValues);
     if (!count_values(c, "fmi3SetBoolean", vr, nvr, false, nValues, false)) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
@@ -409,10 +495,10 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
 }
 
 /* The types of which the FMU has no variable: any value reference is unknown. */
-#define NO_VARIABLES_OF_TYPE(TYPE, STATES)                                                                        \
+#define NO_VARIABLES_OF_TYPE(TYPE)                                                                                \
     fmi3Status fmi3Get##TYPE(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3##TYPE values[], \
                              size_t nValues) {                                                                    \
-        BEGIN("fmi3Get" #TYPE, READABLE, WM_BOTH);                                                                   \
+        BEGIN(fmi3Get##TYPE);                                                                                     \
         CHECK_ARRAYS("fmi3Get" #TYPE, nvr, values, nValues);                                                      \
         REQUIRE(nvr == 0, "fmi3Get" #TYPE ": %u is not the value reference of a " #TYPE " (the FMU has none)",    \
                 (unsigned)vr[0]);                                                                                 \
@@ -421,7 +507,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
     }                                                                                                             \
     fmi3Status fmi3Set##TYPE(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,                    \
                              const fmi3##TYPE values[], size_t nValues) {                                         \
-        BEGIN("fmi3Set" #TYPE, STATES, WM_BOTH);                                                                     \
+        BEGIN(fmi3Set##TYPE);                                                                                     \
         CHECK_ARRAYS("fmi3Set" #TYPE, nvr, values, nValues);                                                      \
         REQUIRE(nvr == 0, "fmi3Set" #TYPE ": %u is not the value reference of a " #TYPE " (the FMU has none)",    \
                 (unsigned)vr[0]);                                                                                 \
@@ -429,21 +515,20 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
         return fmi3OK;                                                                                            \
     }
 
-#define DISCRETE_SET_STATES (Instantiated | InitializationMode | EventMode | StepMode)
-NO_VARIABLES_OF_TYPE(Float32, SET_STATES)
-NO_VARIABLES_OF_TYPE(Int8, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(UInt8, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(Int16, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(UInt16, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(Int32, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(UInt32, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(Int64, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(UInt64, DISCRETE_SET_STATES)
-NO_VARIABLES_OF_TYPE(String, DISCRETE_SET_STATES)
+NO_VARIABLES_OF_TYPE(Float32)
+NO_VARIABLES_OF_TYPE(Int8)
+NO_VARIABLES_OF_TYPE(UInt8)
+NO_VARIABLES_OF_TYPE(Int16)
+NO_VARIABLES_OF_TYPE(UInt16)
+NO_VARIABLES_OF_TYPE(Int32)
+NO_VARIABLES_OF_TYPE(UInt32)
+NO_VARIABLES_OF_TYPE(Int64)
+NO_VARIABLES_OF_TYPE(UInt64)
+NO_VARIABLES_OF_TYPE(String)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
                          fmi3Binary values[], size_t nValues) {
-    BEGIN("fmi3GetBinary", READABLE, WM_BOTH);
+    BEGIN(fmi3GetBinary);
     REQUIRE((nvr == 0 || vr) && (nValues == 0 || (values && valueSizes)), "fmi3GetBinary: an array is NULL");
     REQUIRE(nvr == 0, "fmi3GetBinary: %u is not the value reference of a Binary (the FMU has none)",
             (unsigned)vr[0]);
@@ -452,7 +537,7 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
                          const fmi3Binary values[], size_t nValues) {
-    BEGIN("fmi3SetBinary", DISCRETE_SET_STATES, WM_BOTH);
+    BEGIN(fmi3SetBinary);
     REQUIRE((nvr == 0 || vr) && (nValues == 0 || (values && valueSizes)), "fmi3SetBinary: an array is NULL");
     REQUIRE(nvr == 0, "fmi3SetBinary: %u is not the value reference of a Binary (the FMU has none)",
             (unsigned)vr[0]);
@@ -461,24 +546,26 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
 
 /* ---------------------------------------------------------------- clocks and structural parameters: none */
 
-#define NO_CLOCKS(function)                                                            \
-    BEGIN(function, ANY_STATE, WM_BOTH);                                                   \
-    return FAIL("%s: the FMU has no clocks (value reference %u)", function,          \
+/* NAME without its fmi3, as NO_VARIABLES_OF_TYPE takes its type: the name is only ever pasted and quoted, never
+ * expanded through the header's fmi3FullName. */
+#define NO_CLOCKS(NAME)                                                              \
+    BEGIN(fmi3##NAME);                                                               \
+    return FAIL("fmi3" #NAME ": the FMU has no clocks (value reference %u)",         \
                 nvr > 0 && vr ? (unsigned)vr[0] : 0u)
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
     (void)values;
-    NO_CLOCKS("fmi3GetClock");
+    NO_CLOCKS(GetClock);
 }
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
     (void)values;
-    NO_CLOCKS("fmi3SetClock");
+    NO_CLOCKS(SetClock);
 }
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[]) {
     (void)intervals;
     (void)qualifiers;
-    NO_CLOCKS("fmi3GetIntervalDecimal");
+    NO_CLOCKS(GetIntervalDecimal);
 }
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    fmi3UInt64 counters[], fmi3UInt64 resolutions[],
@@ -486,62 +573,61 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
     (void)counters;
     (void)resolutions;
     (void)qualifiers;
-    NO_CLOCKS("fmi3GetIntervalFraction");
+    NO_CLOCKS(GetIntervalFraction);
 }
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                fmi3Float64 shifts[]) {
     (void)shifts;
-    NO_CLOCKS("fmi3GetShiftDecimal");
+    NO_CLOCKS(GetShiftDecimal);
 }
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
     (void)counters;
     (void)resolutions;
-    NO_CLOCKS("fmi3GetShiftFraction");
+    NO_CLOCKS(GetShiftFraction);
 }
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   const fmi3Float64 intervals[]) {
     (void)intervals;
-    NO_CLOCKS("fmi3SetIntervalDecimal");
+    NO_CLOCKS(SetIntervalDecimal);
 }
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)counters;
     (void)resolutions;
-    NO_CLOCKS("fmi3SetIntervalFraction");
+    NO_CLOCKS(SetIntervalFraction);
 }
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                const fmi3Float64 shifts[]) {
     (void)shifts;
-    NO_CLOCKS("fmi3SetShiftDecimal");
+    NO_CLOCKS(SetShiftDecimal);
 }
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)counters;
     (void)resolutions;
-    NO_CLOCKS("fmi3SetShiftFraction");
+    NO_CLOCKS(SetShiftFraction);
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
-    BEGIN("fmi3EvaluateDiscreteStates", 0, WM_BOTH);
+    BEGIN(fmi3EvaluateDiscreteStates);
     return fmi3OK;
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-    /* Only for FMUs with structural parameters, which this one has not. */
-    BEGIN("fmi3EnterConfigurationMode", 0, WM_BOTH);
+    BEGIN(fmi3EnterConfigurationMode);
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-    BEGIN("fmi3ExitConfigurationMode", 0, WM_BOTH);
+    BEGIN(fmi3ExitConfigurationMode);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
                                                size_t *nDependencies) {
     (void)nDependencies;
-    BEGIN("fmi3GetNumberOfVariableDependencies", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3GetNumberOfVariableDependencies);
     return FAIL("fmi3GetNumberOfVariableDependencies: not provided (providesPerElementDependencies=false; "
                    "value reference %u)", (unsigned)valueReference);
 }
@@ -555,7 +641,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     (void)elementIndicesOfIndependents;
     (void)dependencyKinds;
     (void)nDependencies;
-    BEGIN("fmi3GetVariableDependencies", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3GetVariableDependencies);
     return FAIL("fmi3GetVariableDependencies: not provided (providesPerElementDependencies=false; value "
                    "reference %u)", (unsigned)dependent);
 }
@@ -564,25 +650,25 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
  * The format, its checks and the restore are the core's (instance.c); here are FMI 3.0's arguments. */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    BEGIN("fmi3GetFMUState", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3GetFMUState);
     REQUIRE(FMUState, "fmi3GetFMUState: FMUState is NULL");
     return STATUS(wmi_get_state(c, "fmi3GetFMUState", FMUState));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
-    BEGIN("fmi3SetFMUState", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3SetFMUState);
     REQUIRE(FMUState, "fmi3SetFMUState: FMUState is NULL");
     return STATUS(wmi_set_state(c, "fmi3SetFMUState", FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
-    BEGIN("fmi3FreeFMUState", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3FreeFMUState);
     wmi_free_state(c, FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
-    BEGIN("fmi3SerializedFMUStateSize", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3SerializedFMUStateSize);
     REQUIRE(FMUState && size, "fmi3SerializedFMUStateSize: FMUState or size is NULL");
     *size = wmi_state_size();
     return fmi3OK;
@@ -590,14 +676,14 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUSta
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
                                  size_t size) {
-    BEGIN("fmi3SerializeFMUState", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3SerializeFMUState);
     REQUIRE(FMUState && serializedState, "fmi3SerializeFMUState: FMUState or serializedState is NULL");
     return STATUS(wmi_serialize_state(c, "fmi3SerializeFMUState", FMUState, serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    BEGIN("fmi3DeserializeFMUState", ANY_STATE, WM_BOTH);
+    BEGIN(fmi3DeserializeFMUState);
     REQUIRE(serializedState && FMUState, "fmi3DeserializeFMUState: serializedState or FMUState is NULL");
     return STATUS(wmi_deserialize_state(c, "fmi3DeserializeFMUState", serializedState, size, FMUState));
 }
@@ -655,7 +741,7 @@ static bool rows_of(WmInstance *c, const char *function, const fmi3ValueReferenc
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    BEGIN("fmi3GetDirectionalDerivative", READABLE, WM_BOTH);
+    BEGIN(fmi3GetDirectionalDerivative);
     CHECK_DERIVATIVE_ARGS("fmi3GetDirectionalDerivative");
     RowList kn, un;
     if (!rows_of(c, "fmi3GetDirectionalDerivative", knowns, nKnowns, true, nSeed, &kn)) return fmi3Error;
@@ -677,7 +763,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    BEGIN("fmi3GetAdjointDerivative", READABLE, WM_BOTH);
+    BEGIN(fmi3GetAdjointDerivative);
     CHECK_DERIVATIVE_ARGS("fmi3GetAdjointDerivative");
     RowList kn, un;
     if (!rows_of(c, "fmi3GetAdjointDerivative", unknowns, nUnknowns, false, nSeed, &un)) return fmi3Error;
@@ -705,7 +791,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    BEGIN("fmi3UpdateDiscreteStates", EventMode, WM_BOTH);
+    BEGIN(fmi3UpdateDiscreteStates);
     REQUIRE(discreteStatesNeedUpdate && terminateSimulation && nominalsOfContinuousStatesChanged &&
                 valuesOfContinuousStatesChanged && nextEventTimeDefined && nextEventTime,
             "fmi3UpdateDiscreteStates: an output argument is NULL");
@@ -720,7 +806,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 }
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
-    BEGIN("fmi3EnterContinuousTimeMode", EventMode, WM_ME);
+    BEGIN(fmi3EnterContinuousTimeMode);
     c->state = ContinuousTimeMode;
     return fmi3OK;
 }
@@ -728,7 +814,7 @@ fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi3CompletedIntegratorStep", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi3CompletedIntegratorStep);
     REQUIRE(enterEventMode && terminateSimulation,
             "fmi3CompletedIntegratorStep: enterEventMode or terminateSimulation is NULL");
     *enterEventMode = false;
@@ -737,7 +823,7 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetF
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
-    BEGIN("fmi3SetTime", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi3SetTime);
     REQUIRE(isfinite(time), "fmi3SetTime: time %g is not a finite number", time);
     c->model.time = time;
     return fmi3OK;
@@ -748,50 +834,48 @@ fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
     if (!wmi_check_count(c, function, n, expected)) return fmi3Error
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t nx) {
-    BEGIN("fmi3SetContinuousStates", ContinuousTimeMode, WM_ME);
+    BEGIN(fmi3SetContinuousStates);
     CHECK_N("fmi3SetContinuousStates", x, nx, WM_NX);
     return STATUS(wmi_set_continuous_states(c, "fmi3SetContinuousStates", x, nx));
 }
 
-#define ME_READABLE (InitializationMode | EventMode | ContinuousTimeMode | Terminated | Error)
-
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nx) {
-    BEGIN("fmi3GetContinuousStateDerivatives", ME_READABLE, WM_ME);
+    BEGIN(fmi3GetContinuousStateDerivatives);
     CHECK_N("fmi3GetContinuousStateDerivatives", derivatives, nx, WM_NX);
     wmi_get_derivatives(c, derivatives);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t ni) {
-    BEGIN("fmi3GetEventIndicators", ME_READABLE, WM_ME);
+    BEGIN(fmi3GetEventIndicators);
     CHECK_N("fmi3GetEventIndicators", eventIndicators, ni, WM_NZ);
     wmi_get_event_indicators(c, eventIndicators);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t nx) {
-    BEGIN("fmi3GetContinuousStates", ME_READABLE, WM_ME);
+    BEGIN(fmi3GetContinuousStates);
     CHECK_N("fmi3GetContinuousStates", x, nx, WM_NX);
     wmi_get_continuous_states(c, x);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 x_nominal[], size_t nx) {
-    BEGIN("fmi3GetNominalsOfContinuousStates", Instantiated | ME_READABLE, WM_ME);
+    BEGIN(fmi3GetNominalsOfContinuousStates);
     CHECK_N("fmi3GetNominalsOfContinuousStates", x_nominal, nx, WM_NX);
     wmi_get_nominals(x_nominal);
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n) {
-    BEGIN("fmi3GetNumberOfEventIndicators", ANY_STATE, WM_ME);
+    BEGIN(fmi3GetNumberOfEventIndicators);
     REQUIRE(n, "fmi3GetNumberOfEventIndicators: nEventIndicators is NULL");
     *n = WM_NZ;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n) {
-    BEGIN("fmi3GetNumberOfContinuousStates", ANY_STATE, WM_ME);
+    BEGIN(fmi3GetNumberOfContinuousStates);
     REQUIRE(n, "fmi3GetNumberOfContinuousStates: nContinuousStates is NULL");
     *n = WM_NX;
     return fmi3OK;
@@ -800,8 +884,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n) {
 /* ---------------------------------------------------------------- Co-Simulation */
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
-    /* Only from Event Mode, which Co-Simulation here never enters (hasEventMode=false). */
-    BEGIN("fmi3EnterStepMode", 0, WM_CS);
+    BEGIN(fmi3EnterStepMode);
     return fmi3OK;
 }
 
@@ -810,7 +893,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
     (void)orders;
     (void)values;
     (void)nValues;
-    BEGIN("fmi3GetOutputDerivatives", StepMode | Terminated | Error, WM_CS);
+    BEGIN(fmi3GetOutputDerivatives);
     REQUIRE(nvr == 0, "fmi3GetOutputDerivatives: the FMU gives no output derivatives (maxOutputDerivativeOrder=0; "
                       "value reference %u)", vr ? (unsigned)vr[0] : 0u);
     return fmi3OK;
@@ -821,7 +904,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
                       fmi3Float64 *lastSuccessfulTime) {
     (void)noSetFMUStatePriorToCurrentPoint;
-    BEGIN("fmi3DoStep", StepMode, WM_CS);
+    BEGIN(fmi3DoStep);
     REQUIRE(eventHandlingNeeded && terminateSimulation && earlyReturn && lastSuccessfulTime,
             "fmi3DoStep: an output argument is NULL");
     *eventHandlingNeeded = false;
@@ -838,6 +921,6 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime) {
     (void)activationTime;
-    BEGIN("fmi3ActivateModelPartition", 0, 0);
+    BEGIN(fmi3ActivateModelPartition);
     return FAIL("fmi3ActivateModelPartition: the FMU has no Scheduled Execution (clock %u)", (unsigned)clockReference);
 }

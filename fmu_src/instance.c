@@ -68,11 +68,12 @@ const char *wmi_state_name(const WmInstance *c, unsigned state) {
 
 static const char *type_name(int type) { return type == WM_ME ? "Model Exchange" : "Co-Simulation"; }
 
-bool wmi_allowed(WmInstance *c, const char *function, unsigned states, int types) {
-    if (!(c->type & types)) return wmi_fail(c, "%s: not a function of %s", function, type_name(c->type));
-    if (!(c->state & states))
-        return wmi_fail(c, "%s: not allowed in state %s", function, wmi_state_name(c, c->state));
-    wmi_log(c, WM_LOG_CALLS, WM_OK, "%s", function);
+bool wmi_allowed(WmInstance *c, const WmCallRule *rule) {
+    if (!(c->type & rule->types))
+        return wmi_fail(c, "%s: not a function of %s", rule->function, type_name(c->type));
+    if (!(c->state & rule->states))
+        return wmi_fail(c, "%s: not allowed in state %s", rule->function, wmi_state_name(c, c->state));
+    wmi_log(c, WM_LOG_CALLS, WM_OK, "%s", rule->function);
     return true;
 }
 

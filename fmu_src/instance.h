@@ -86,9 +86,19 @@ bool wmi_fail(WmInstance *c, const char *fmt, ...);
 /* Log an error or a warning when there is no instance yet (instantiation refused). */
 void wmi_log_without_instance(const WmLayer *layer, const void *log_context, const char *name, WmStatus status,
                               const char *fmt, ...);
-/* Whether a function of the interface types `types` may be called in one of the machine states `states`;
- * logs the call (logCalls) or fails. */
-bool wmi_allowed(WmInstance *c, const char *function, unsigned states, int types);
+/* Where one FMI function may be called: the machine states and the interface types that have it.  A layer lists
+ * its functions once, X(FUNCTION, STATES, TYPES), and makes of the list an enum F_<FUNCTION> (WM_CALL_ID) and its
+ * table of rules indexed by it (WM_CALL_RULE), so that its whole state machine is in one place. */
+typedef struct {
+    const char *function;
+    unsigned states;
+    int types;
+} WmCallRule;
+#define WM_CALL_ID(FUNCTION, STATES, TYPES) F_##FUNCTION,
+#define WM_CALL_RULE(FUNCTION, STATES, TYPES) [F_##FUNCTION] = {#FUNCTION, STATES, TYPES},
+/* Whether the instance's interface type and machine state allow the call; logs it (logCalls) or fails naming the
+ * function and the state.  Every function of a layer that takes an instance calls it first. */
+bool wmi_allowed(WmInstance *c, const WmCallRule *rule);
 
 /* ---------------------------------------------------------------- instantiation */
 
