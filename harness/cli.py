@@ -137,8 +137,16 @@ def _check_values(scenario: Scenario, sets: dict[str, float]) -> None:
     if name in sets:
         raise ScenarioError(f"--set {name}={sets[name]:g}: the FMU refuses it: {reason}{about}")
     if name is not None and name in scenario.parameters:
-        raise ScenarioError(f"{scenario.source}: parameters.{name}: the FMU refuses it: {reason}{about}")
-    raise ScenarioError(f"{scenario.source}: the FMU refuses the scenario's parameters: {reason}{about}")
+        raise ScenarioError(f"{_where(scenario)}: parameters.{name}: the FMU refuses it: {reason}{about}")
+    raise ScenarioError(f"{_where(scenario)}: the FMU refuses the scenario's parameters: {reason}{about}")
+
+
+def _where(scenario: Scenario) -> str:
+    """The scenario as the user named it: a shipped one by its name, not by where the package is installed."""
+    source = Path(str(scenario.source))
+    if scenario.name in list_shipped() and source == shipped(scenario.name):
+        return f"the shipped scenario {scenario.name!r}"
+    return str(source)
 
 
 def _scenario(
@@ -183,7 +191,7 @@ def _scenario(
 
         why = StepLimits().refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
         if why:
-            given = f"--step {step:g}" if step is not None else f"{scenario.source}: step"
+            given = f"--step {step:g}" if step is not None else f"{_where(scenario)}: step"
             raise ScenarioError(f"{given}: {why}; or --force to run it anyway")
     return scenario
 

@@ -53,12 +53,13 @@ class StepLimit:
         where = ""
         if self.at is not None:
             q = ", ".join(f"{v:.3f}" for v in self.at.q)
-            where = f" (the coupled sampled loop at q = ({q}), {self.at.payload:g} kg)"
+            where = f" at q = ({q}), {self.at.payload:g} kg"
         if self.h_max == 0.0:
-            return f"its gains do not stabilise the loop at any step{where}"
+            return f"its gains do not stabilise the loop at any step (the coupled sampled loop{where})"
         return (
-            f"the step {step:g} s is above the largest stable step of its gains, {self.h_max:.3g} s{where}; a run "
-            f"above it diverges: use gains tuned for it (wallmo tune --step {step:g})"
+            f"the step {step:g} s is above the largest stable step of its gains, {self.h_max:.3g} s: the coupled "
+            f"sampled loop is unstable at that step{where}, and a run that goes there diverges; use gains tuned "
+            f"for the step (wallmo tune --step {step:g})"
         )
 
 
