@@ -37,6 +37,7 @@ from .kinematics import JOINT_UNITS, Geometry
 from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Real
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
+from .schedule import GainSchedule, ScheduledPIDs
 
 COLUMNS = (
     "t", "mode", "alpha", "s", "sd", "i_star",
@@ -213,12 +214,13 @@ class Progress:
 @dataclass(frozen=True)
 class Control:
     """The controller settings of a run: the generator rule, s_bar per mode, the path range of each joystick
-    segment (in order; missing ones unlimited), the operational-space gain and the PID gains."""
+    segment (in order; missing ones unlimited), the operational-space gain and the PID gains (fixed, or a schedule
+    over q)."""
 
     rule: str
     s_bar: dict[str, float]
     P: Sequence[float]
-    gains: PIDGains
+    gains: PIDGains | GainSchedule
     ranges: tuple[tuple[float, float], ...] = ()
 
     def path_range(self, segment: int) -> tuple[float, float]:
@@ -279,7 +281,14 @@ def simulate(
     geom = Geometry.from_model_description(plant.model_description)
     r0 = plant.real
     lo, hi = tau_bounds(plant)
-    pid = JointPIDs(control.gains, h, (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2]), lo, hi)
+    u0 = (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2])
+    # A schedule's PIDs also take the measured q (ScheduledPIDs.step); fixed gains keep JointPIDs.update.
+    if isinstance(control.gains, GainSchedule):
+        spid = ScheduledPIDs(control.gains, h, (r0[Q], r0[Q + 1], r0[Q + 2]), u0, lo, hi)
+        pid, pid_step = spid, spid.step
+    else:
+        pid, pid_step = JointPIDs(control.gains, h, u0, lo, hi), None
+    scheduled = pid_step is not None
     P = tuple(control.P)
     alphas: list[float] = np.asarray(alpha, dtype=float).tolist()
     # One primitive per run of equal modes: (start, stop, mode) of each.
@@ -329,7 +338,10 @@ def simulate(
                 b1, b2, b3 = dbeta_ds(s)
                 qd_ref = operational_space(geom, q, pose, x_ref, (b1 * sd, b2 * sd, b3 * sd), P)
                 w1, w2, w3 = qd_ref
-                u = pid_update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+                if scheduled:
+                    u = pid_step(r[0], r[1], r[2], w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+                else:
+                    u = pid_update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
                 tau_cmd[0], tau_cmd[1], tau_cmd[2] = u
                 status = set_real(comp, input_vr, n_in, tau_cmd)
                 if status:

@@ -43,7 +43,8 @@ parameters and start position from the FMU's model description.  The schema, wit
 
     [control]                     # optional
     P = [0.5, 0.5, 1.0]           # operational-space gain, diag(P); default: the paper's diag(0.5, 0.5, 1)
-    gains = "gains.toml"          # PID gains file with the keys of [control.pid] ...
+    gains = "gains.toml"          # PID gains file with the keys of [control.pid], or a [schedule] of gains
+                                  # over q (docs/scenarios.md section 2) ...
     # [control.pid]               # ... or inline (not both); missing keys take PIDGains' defaults
     # kp = [50e3, 50e3, 50e3]
     # ki = [50e6, 50e6, 50e6]
@@ -83,6 +84,7 @@ from .generators import DEFAULT_GENERATOR, GENERATORS
 from .joystick import PROFILE_KINDS, Joystick, Profile, Segment, SpeedKnob, read_csv
 from .kinematics import Geometry, KinematicsError, check_limits, inverse
 from .plant import fmu_path
+from .schedule import GainSchedule
 
 __all__ = [
     "GENERATORS",
@@ -319,16 +321,64 @@ def _pid_gains(tab: TomlTable) -> PIDGains:
         raise tab.error(None, str(e)) from None
 
 
-def read_gains(path: str | os.PathLike[str], label: str | None = None) -> PIDGains:
-    """Read a gains file (the keys of PIDGains) exactly as a scenario's ``[control] gains = "file.toml"`` is read;
-    ScenarioError naming ``label`` (default: the file) and the key."""
+def _schedule(top: TomlTable, tab: TomlTable) -> GainSchedule:
+    """A GainSchedule from a gains file's ``[schedule]`` table (axes q1, q2, q3, per-node kp, ki, kd triples,
+    ``every``) and the file's top-level shared fields (derivative_filter, anti_windup, derivative_on_measurement;
+    defaults: PIDGains')."""
+    base = PIDGains()
+    shared_fields = {"derivative_filter": top.number("derivative_filter", base.derivative_filter),
+                     "anti_windup": top.boolean("anti_windup", base.anti_windup),
+                     "derivative_on_measurement": top.boolean("derivative_on_measurement",
+                                                              base.derivative_on_measurement)}
+    for name in ("kp", "ki", "kd"):
+        if name in top.data:
+            raise top.error(name, "a gains file with a [schedule] gives kp, ki and kd per node in it, not here")
+    top.finish()
+    axes = []
+    for j in (1, 2, 3):
+        ax = tab.raw(f"q{j}")
+        if not (isinstance(ax, list) and ax and all(_is_number(v) for v in ax)):
+            raise tab.error(f"q{j}", f"expected an array of node values, got {ax!r}")
+        axes.append(tuple(float(v) for v in ax))
+    tables = {}
+    for name in ("kp", "ki", "kd"):
+        rows = tab.raw(name, None) if name == "kd" else tab.raw(name)
+        if rows is None:
+            tables[name] = None
+            continue
+        if not isinstance(rows, list):
+            raise tab.error(name, f"expected an array of [j1, j2, j3] triples, one per node, got {rows!r}")
+        triples = [_triple(r) for r in rows]
+        bad = next((k for k, t in enumerate(triples) if t is None), None)
+        if bad is not None:
+            raise tab.error(name, f"node {bad}: expected three finite numbers, got {rows[bad]!r}")
+        tables[name] = tuple(triples)
+    if tables["kd"] is None:
+        tables["kd"] = tuple((0.0, 0.0, 0.0) for _ in tables["kp"])
+    every = tab.raw("every", 1)
+    tab.finish()
+    try:
+        return GainSchedule((axes[0], axes[1], axes[2]), tables["kp"], tables["ki"], tables["kd"],
+                            every=every, **shared_fields)
+    except ValueError as e:
+        raise tab.error(None, str(e)) from None
+
+
+def read_gains(path: str | os.PathLike[str], label: str | None = None) -> PIDGains | GainSchedule:
+    """Read a gains file exactly as a scenario's ``[control] gains = "file.toml"`` is read: the keys of PIDGains
+    (fixed gains), or a ``[schedule]`` table (a :class:`harness.schedule.GainSchedule`); ScenarioError naming
+    ``label`` (default: the file) and the key."""
     path = absolute(path)
     label = label or str(path)
     data = read_toml(path, label)
     if not data:  # an empty file meaning "the defaults" would hide a wrong path or a failed write
         fields = ", ".join(f.name for f in dataclasses.fields(PIDGains) if f.init)
         raise ScenarioError(f"{label}: no gains in the file; a gains file sets at least one of {fields}")
-    return _pid_gains(TomlTable(data, label))
+    top = TomlTable(data, label)
+    sched = top.table("schedule")
+    if sched is not None:
+        return _schedule(top, sched)
+    return _pid_gains(top)
 
 
 def _profile(tab: TomlTable, base_dir: Path) -> Profile:
@@ -479,7 +529,8 @@ class Scenario:
     by name (read-only mapping).  ``s_target``: per joystick segment the path-parameter limit or None (the
     tuple has one entry per segment of :meth:`segments`), or None for no limits at all.  ``source``: the file the
     scenario came from (a Path; for :meth:`loads` the ``source`` label, a str) and ``gains_file`` the PID gains
-    file, if any; neither takes part in comparisons.  ``pid`` defaults to ``PIDGains()``.
+    file, if any; neither takes part in comparisons.  ``pid`` defaults to ``PIDGains()`` (or is a
+    :class:`harness.schedule.GainSchedule`).
     """
 
     name: str
@@ -493,7 +544,7 @@ class Scenario:
     parameters: Mapping[str, float] = field(default_factory=dict)
     s_target: tuple[float | None, ...] | None = None
     P: Triple = PAPER_P
-    pid: PIDGains = field(default_factory=PIDGains)
+    pid: PIDGains | GainSchedule = field(default_factory=PIDGains)
     source: Path | str | None = field(default=None, compare=False)
     gains_file: Path | None = field(default=None, compare=False)
     force: bool = field(default=False, compare=False)
@@ -631,8 +682,8 @@ class Scenario:
         if p is None or min(p) < 0.0:
             raise self._error("P", f"expected three finite numbers >= 0, got {self.P!r}")
         set_("P", p)
-        if not isinstance(self.pid, PIDGains):
-            raise self._error("pid", f"expected PIDGains, got {self.pid!r}")
+        if not isinstance(self.pid, PIDGains | GainSchedule):
+            raise self._error("pid", f"expected PIDGains or a GainSchedule, got {self.pid!r}")
 
     def __hash__(self) -> int:
         return hash(

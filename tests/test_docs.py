@@ -630,6 +630,8 @@ def test_documented_defaults(recording: Recording) -> None:
     pid = {f.name: f.default for f in dataclasses.fields(PIDGains)}
     for row in _gains_table().rows:
         (name,) = _ticked(row[0])
+        if name == "schedule":  # a table, no PIDGains field: its keys have their own table
+            continue
         doc = _toml_literal(_ticked(row[_gains_table().column("default")])[0])
         if doc != pid[name]:
             wrong.append(f"gains: {name}: documented default {doc!r}, PIDGains' {pid[name]!r}")

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING, Any
 
 from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
 from ..files import Interrupted, replacing
-from ..options import between, positive
+from ..options import between, positive, positive_int
+from ..schedule import GainSchedule
 
 if TYPE_CHECKING:
     from .analysis import Grid, GridAnalysis
@@ -27,7 +28,7 @@ def grid(name: str) -> Grid:
     return {"full": FULL_GRID, "coarse": Grid(n=3, payloads=(0.0, 65.0, 130.0)), "small": SMALL_GRID}[name]
 
 
-def _gains(args: argparse.Namespace) -> tuple[PIDGains, str]:
+def _gains(args: argparse.Namespace) -> tuple[PIDGains | GainSchedule, str]:
     from ..scenario import read_gains
 
     if args.gains == "paper":
@@ -58,6 +59,10 @@ def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> 
 
 def _margins(args: argparse.Namespace) -> int:
     gains, label = _gains(args)
+    if isinstance(gains, GainSchedule):
+        from .schedule import margins_command
+
+        return margins_command(args, gains, label)
     from .analysis import analyse
 
     points = grid(args.grid).points()
@@ -67,6 +72,10 @@ def _margins(args: argparse.Namespace) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
+    if args.schedule:
+        from .schedule import tune_command
+
+        return tune_command(args)
     from .analysis import analyse
     from .tune import tune, write_gains
 
@@ -104,6 +113,8 @@ def add_margins_parser(subparsers: Any) -> argparse.ArgumentParser:
     _common(p, DEFAULT_STEP)
     p.add_argument("--out", default="out/margins", help="report folder (default: out/margins)")
     p.add_argument("--no-step-limit", action="store_true", help="skip the largest-stable-step search")
+    p.add_argument("--between", type=positive_int, default=100,
+                   help="a schedule's random in-between configurations to analyse (default 100)")
     p.set_defaults(func=_margins)
     return p
 
@@ -114,5 +125,10 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
     _common(p, 1e-3)
     p.add_argument("--out", default="gains.toml", help="gains file to write (default: gains.toml)")
     p.add_argument("--report", default="out/tune", help="report folder (default: out/tune)")
+    p.add_argument("--schedule", action="store_true",
+                   help="tune a gain schedule on q (every node of the 5x5x5 grid over its holdable payloads)")
+    p.add_argument("--workers", type=positive_int, default=1, help="processes for --schedule (default 1)")
+    p.add_argument("--between", type=positive_int, default=100,
+                   help="random in-between configurations of --schedule's analysis (default 100)")
     p.set_defaults(func=_tune)
     return p
