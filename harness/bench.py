@@ -306,7 +306,7 @@ def python_split(
 
 
 def step_speedup(repeats: int = 5, fast: str = "lift_1ms", reference: str = "lift") -> tuple[float, float]:
-    """Wall seconds of two shipped scenarios (by default the Lift with the tuned 1 ms gains against the Lift at the
+    """Wall seconds of two shipped scenarios (by default the Lift with the 1 ms gain schedule against the Lift at the
     default 5e-5 s step), medians of interleaved runs: (fast, reference)."""
     from .master import run_scenario
     from .scenario import Scenario, shipped
@@ -347,7 +347,7 @@ def report(quick: bool = False) -> str:
             f"  real-time factor (simulated s per wall s):                {cl.realtime_factor:8.1f} x",
             f"{'the same on the FMI 3.0 FMU, per step:':<60}{cl3.total_us:8.2f} us"
             f"  (FMU calls {cl3.fmu_us:.2f} us, Python {cl3.python_us:.2f} us)",
-            f"lift_1ms (tuned gains, h = 1 ms) against lift (h = 5e-5 s): {ref / fast:8.1f} x faster"
+            f"lift_1ms (gain schedule, h = 1 ms) against lift (h = 5e-5 s): {ref / fast:8.1f} x faster"
             f" ({1e3 * fast:.1f} ms against {1e3 * ref:.1f} ms)",
         ]
     )

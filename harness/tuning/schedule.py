@@ -4,7 +4,9 @@ Tuning: each node q_n of the schedule's grid is tuned like a fixed set of gains 
 the PI heuristic, then the integral refinement), but only over the operating points *at that configuration*: every
 payload of the grid the arm can hold there.  Over one configuration the payload spans joint 1's inertia at most
 9:1, against 49:1 over the whole box, which is what lets the gains rise (docs/tuning.md).  The nodes are tuned
-independently, on ``workers`` processes (each with its own FMU instance).
+independently, on ``workers`` processes (each with its own FMU instance).  Between nodes the interpolated gains
+meet plants no node was tuned for, so :func:`repair` then lowers the gains around random in-between
+configurations where the targets are missed.
 
 Analysis (:func:`analyse_schedule`): the frozen-configuration margins at every node and payload (the grid of the
 node tuning) and at random configurations between the nodes, where the interpolated gains meet plants no node was
@@ -15,11 +17,10 @@ gains held: what it does not cover (the gains moving while the arm moves) is dis
 from __future__ import annotations
 
 import argparse
-import math
 import multiprocessing
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,11 @@ from .tune import Tuning, _fmt, tune
 
 SCHEDULE_GRID = Grid()
 """The schedule's nodes: the full analysis grid's 5 x 5 x 5 configurations (2 % inside the limits)."""
+REPAIR_SEEDS = (11, 12, 13, 14, 15, 16, 17)
+"""Seeds of the random in-between configurations :func:`repair` runs on after tuning (the analysis uses seed 1,
+configurations the repair has not seen)."""
+SCHEDULE_EVERY = 10
+"""Steps between gain lookups of a tuned schedule: a lookup costs about eight PID updates (docs/tuning.md)."""
 
 
 def schedule_axes(grid: Grid = SCHEDULE_GRID) -> Axes:
@@ -61,11 +67,12 @@ def _tune_node_job(args: tuple[tuple[float, float, float], float, float, float, 
 
 
 def tune_schedule(h: float, axes: Axes | None = None, pm: float = 60.0, gm_db: float = 10.0,
-                  payloads: Sequence[float] = PAYLOADS, workers: int = 1,
-                  base: PIDGains | None = None) -> tuple[GainSchedule, list[Tuning]]:
+                  payloads: Sequence[float] = PAYLOADS, workers: int = 1, base: PIDGains | None = None,
+                  every: int = SCHEDULE_EVERY) -> tuple[GainSchedule, list[Tuning]]:
     """A schedule over ``axes`` (default :func:`schedule_axes`) with every node tuned for step h and the targets
     over the holdable ``payloads`` there; returns it with the node tunings (``verified`` False where a node's
-    tuning could not meet the targets).  ``base`` gives the shared fields (filter, anti-windup)."""
+    tuning could not meet the targets).  ``base`` gives the shared fields (filter, anti-windup), ``every`` the
+    steps between lookups."""
     axes = axes or schedule_axes()
     base = base or PIDGains()
     nodes = [(a, b, c) for a in axes[0] for b in axes[1] for c in axes[2]]
@@ -79,8 +86,52 @@ def tune_schedule(h: float, axes: Axes | None = None, pm: float = 60.0, gm_db: f
     schedule = GainSchedule(
         axes, tuple(r.gains.kp for r in results), tuple(r.gains.ki for r in results),
         tuple(r.gains.kd for r in results), base.derivative_filter, base.anti_windup, base.derivative_on_measurement,
+        every,
     )
     return schedule, results
+
+
+def _scaled(schedule: GainSchedule, nodes: Sequence[int], joint: int, kp: float, ki: float) -> GainSchedule:
+    """The schedule with joint's kp and ki multiplied by ``kp`` and ``ki`` at ``nodes``."""
+    j = joint - 1
+
+    def scale(table: tuple[tuple[float, float, float], ...], f: float) -> tuple[tuple[float, float, float], ...]:
+        return tuple((*t[:j], t[j] * f, *t[j + 1:]) if k in nodes else t for k, t in enumerate(table))  # type: ignore[misc]
+
+    return replace(schedule, kp=scale(schedule.kp, kp), ki=scale(schedule.ki, ki))
+
+
+def repair(schedule: GainSchedule, h: float, configurations: Sequence[Sequence[float]], pm: float = 60.0,
+           gm_db: float = 10.0, payloads: Sequence[float] = PAYLOADS, ki_step: float = 0.9, kp_step: float = 0.97,
+           max_rounds: int = 12) -> tuple[GainSchedule, int]:
+    """Lower the gains around every configuration where the interpolated schedule misses the targets.
+
+    Each node meets them for the plants at the node, but between nodes the interpolated gains meet plants no node
+    was tuned for (the inertia and the holdable payloads change with q), and the phase margin there can fall a few
+    degrees short.  At each configuration in turn, for each joint whose loop fails at some holdable payload, the
+    joint's ki (for a phase margin short; ki sets the PI zero's lag at the crossover) or kp (for a gain margin
+    short) is lowered by ``ki_step`` / ``kp_step`` at the nodes of its cell, until the configuration passes (at most
+    ``max_rounds`` times).  A node's own margins only gain from a lower ki; the analysis after the repair checks
+    nodes and fresh configurations.  Returns the schedule and the number of reductions made."""
+    geometry = shared().geometry
+    made = 0
+    for q in configurations:
+        ops = node_points(q, payloads)
+        for _ in range(max_rounds):
+            gains = schedule.gains_at(q)
+            cell = [k for k, _w in schedule.weights(q)]
+            failing = {}
+            for op in ops:
+                stable, ms = point_margins(op, gains, geometry, h)
+                for m, joint in zip(ms, (1, 2, 3), strict=True):
+                    if not m.meets(pm, gm_db) or not stable:
+                        failing.setdefault(joint, m.pm < pm)
+            if not failing:
+                break
+            for joint, phase in failing.items():
+                schedule = _scaled(schedule, cell, joint, 1.0 if phase else kp_step, ki_step if phase else 1.0)
+                made += 1
+    return schedule, made
 
 
 @dataclass
@@ -111,12 +162,12 @@ def random_configurations(schedule: GainSchedule, n: int, seed: int = 1) -> list
 
 
 def analyse_schedule(schedule: GainSchedule, h: float, n_between: int = 100, payloads: Sequence[float] = PAYLOADS,
-                     seed: int = 1) -> ScheduleAnalysis:
-    """Margins and coupled stability of the schedule frozen at every node x holdable payload and at ``n_between``
-    random configurations x holdable payload (module docstring)."""
+                     seed: int = 1, nodes: bool = True) -> ScheduleAnalysis:
+    """Margins and coupled stability of the schedule frozen at every node x holdable payload (unless not
+    ``nodes``) and at ``n_between`` random configurations x holdable payload (module docstring)."""
     geometry = shared().geometry
     out = ScheduleAnalysis(h)
-    for where, configurations in (("nodes", schedule.nodes()),
+    for where, configurations in (("nodes", schedule.nodes() if nodes else []),
                                   ("between", random_configurations(schedule, n_between, seed))):
         worst = getattr(out, where)
         for q in configurations:
@@ -165,20 +216,6 @@ def write_schedule(path: str | Path, schedule: GainSchedule, comment: str = "") 
     return path
 
 
-def worst_summary(worst: Sequence[WorstCase]) -> str:
-    """One line per joint: worst PM and GM and where."""
-    out = []
-    for w in worst:
-        if w.pm is None or w.gm is None:
-            continue
-        gm = min(w.gm.gm_db, -20.0 * math.log10(w.gm.gm_low) if w.gm.gm_low > 0 else math.inf)
-        op_pm, op_gm = w.at["pm"], w.at["gm"]
-        out.append(f"joint {w.joint}: PM {w.pm.pm:.1f} deg at q = {tuple(round(v, 3) for v in op_pm.q)}, "
-                   f"{op_pm.payload:g} kg; GM {gm:.1f} dB at q = {tuple(round(v, 3) for v in op_gm.q)}, "
-                   f"{op_gm.payload:g} kg")
-    return "\n".join(out)
-
-
 def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: float = 10.0) -> str:
     """The worst margins per joint at the nodes and between them, and the coupled loop's stability."""
     from .report import _rows
@@ -190,9 +227,12 @@ def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: 
              "| joint | where | PM [deg] | w_gc [rad/s] | GM [dB] | lower GM [dB] | delay margin [ms] | Ms "
              "| worst PM at |",
              "|---|---|---|---|---|---|---|---|---|"]
-    lines += _rows("nodes", a.nodes) + _rows("between", a.between)
+    analysed = [(where, worst) for where, worst in (("nodes", a.nodes), ("between", a.between))
+                if all(w.pm is not None for w in worst)]
+    for where, worst in analysed:
+        lines += _rows(where, worst)
     lines.append("")
-    for where, worst in (("nodes", a.nodes), ("between nodes", a.between)):
+    for where, worst in analysed:
         ok = all(w.meets(pm, gm_db) for w in worst)
         lines.append(f"- {where}: {'meets' if ok else 'does NOT meet'} PM >= {pm:g} deg, GM >= {gm_db:g} dB.")
     n = a.n_nodes + a.n_between
@@ -218,17 +258,23 @@ def margins_command(args: argparse.Namespace, schedule: GainSchedule, label: str
 
 
 def tune_command(args: argparse.Namespace) -> int:
-    """``wallmo tune --schedule``: every node of :data:`SCHEDULE_GRID` tuned over its holdable payloads, the
-    schedule written to ``args.out`` and analysed (:func:`margins_command`'s report in ``args.report``)."""
+    """``wallmo tune --schedule``: every node of :data:`SCHEDULE_GRID` tuned over its holdable payloads, the gains
+    lowered where the interpolation misses the targets (:func:`repair` at ``args.between`` random configurations
+    per seed of :data:`REPAIR_SEEDS`), the schedule written to ``args.out`` and analysed (:func:`margins_command`'s
+    report in ``args.report``)."""
     from .cli import grid
 
     payloads = grid(args.grid).payloads
     schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=payloads, workers=args.workers)
     failed = [r for r in results if not r.verified]
+    between = [q for seed in REPAIR_SEEDS for q in random_configurations(schedule, args.between, seed)]
+    schedule, made = repair(schedule, args.step, between, args.pm, args.gm, payloads)
     comment = (
-        f"Gain schedule on q tuned by `wallmo tune --step {args.step:g} --schedule`: each of the "
-        f"{len(results)} nodes for PM >= {args.pm:g} deg, GM >= {args.gm:g} dB over the payloads it can hold of "
-        f"{list(payloads)} kg\n{len(results) - len(failed)} of {len(results)} nodes verified (docs/tuning.md)"
+        f"Gain schedule on q tuned by `wallmo tune --step {args.step:g} --schedule`: each of the {len(results)} "
+        f"nodes for PM >= {args.pm:g} deg,\nGM >= {args.gm:g} dB over the payloads it can hold of {list(payloads)} "
+        f"kg; {len(results) - len(failed)} of {len(results)} nodes verified;\nthen {made} reductions around "
+        f"{len(between)} random in-between configurations (seeds {REPAIR_SEEDS}); gains looked up every "
+        f"{schedule.every} steps\n(docs/tuning.md)"
     )
     path = write_schedule(args.out, schedule, comment)
     print(f"wrote {path} ({len(results) - len(failed)} of {len(results)} nodes verified)")
