@@ -297,10 +297,11 @@ def _loads(text: str, label: str) -> dict[str, Any]:
         raise ScenarioError(f"{label}: not valid TOML here: nested too deeply") from None
 
 
-def _pid_gains(tab: TomlTable) -> PIDGains:
+def _pid_gains(tab: TomlTable, file: bool = False) -> PIDGains:
     """PIDGains from a table whose keys are PIDGains' fields (kp, ki, kd, derivative_filter, anti_windup, ...);
     a missing key takes PIDGains' default.  Each key is read by the type of its default: a triple, a number or
-    a boolean."""
+    a boolean.  ``file``: a gains file's top level, which may also hold a ``[schedule]`` (read by
+    :func:`read_gains` before this; named last among the allowed keys)."""
     given: dict[str, Any] = {}
     for f in dataclasses.fields(PIDGains):
         if not f.init:
@@ -314,6 +315,8 @@ def _pid_gains(tab: TomlTable) -> PIDGains:
             v = tab.number(f.name, None)
         if v is not None:
             given[f.name] = v
+    if file:
+        tab.raw("schedule", None)
     tab.finish()
     try:
         return PIDGains(**given)
@@ -375,10 +378,11 @@ def read_gains(path: str | os.PathLike[str], label: str | None = None) -> PIDGai
         fields = ", ".join(f.name for f in dataclasses.fields(PIDGains) if f.init)
         raise ScenarioError(f"{label}: no gains in the file; a gains file sets at least one of {fields}")
     top = TomlTable(data, label)
-    sched = top.table("schedule")
-    if sched is not None:
+    if "schedule" in data:
+        sched = top.table("schedule")
+        assert sched is not None
         return _schedule(top, sched)
-    return _pid_gains(top)
+    return _pid_gains(top, file=True)
 
 
 def _profile(tab: TomlTable, base_dir: Path) -> Profile:

@@ -118,8 +118,9 @@ class ScheduledPIDs(JointPIDs):
 
     :meth:`step` takes q with the errors; every ``schedule.every``-th call it interpolates the gains at q and, if
     they moved, shifts the integrators by (kp_old - kp_new) e before :meth:`JointPIDs.update` forms the command
-    with the new constants.  The interpolation runs on plain floats (one node table of (kp, ki h, b) per node,
-    prepared once), so a lookup costs a few microseconds."""
+    with the new constants.  The interpolation runs on plain floats (one tuple of (b, kp, ki h) per node, prepared
+    once); a lookup still costs about eight PID updates, hence ``every`` (docs/tuning.md).  ``gains`` (JointPIDs')
+    are the gains at the start configuration q0."""
 
     __slots__ = ("_count", "_every", "_n2", "_n3", "_node_consts", "schedule")
 
@@ -139,7 +140,7 @@ class ScheduledPIDs(JointPIDs):
 
     def _lookup(self, q1: float, q2: float, q3: float) -> list[float]:
         """(b1, b2, b3, kp1, kp2, kp3, ki1 h, ki2 h, ki3 h) interpolated at q: trilinear over the cell's eight
-        nodes, written out (the generic :meth:`GainSchedule.weights` costs several times more)."""
+        nodes, written out on the node tuples (no PIDGains built, unlike :meth:`GainSchedule.gains_at`)."""
         cells = []
         for ax, x in zip(self.schedule.axes, (q1, q2, q3), strict=True):
             n = len(ax)

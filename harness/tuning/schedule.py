@@ -38,6 +38,9 @@ SCHEDULE_GRID = Grid()
 REPAIR_SEEDS = (11, 12, 13, 14, 15, 16, 17)
 """Seeds of the random in-between configurations :func:`repair` runs on after tuning (the analysis uses seed 1,
 configurations the repair has not seen)."""
+REPAIR_ROOM = (0.5, 0.1)
+"""What :func:`repair` aims above the targets (deg of PM, dB of GM): the configurations it has not seen lie between
+those it has, and with no room they missed by up to 0.06 deg / 0.04 dB (docs/tuning.md)."""
 SCHEDULE_EVERY = 10
 """Steps between gain lookups of a tuned schedule: a lookup costs about eight PID updates (docs/tuning.md)."""
 
@@ -268,13 +271,14 @@ def tune_command(args: argparse.Namespace) -> int:
     schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=payloads, workers=args.workers)
     failed = [r for r in results if not r.verified]
     between = [q for seed in REPAIR_SEEDS for q in random_configurations(schedule, args.between, seed)]
-    schedule, made = repair(schedule, args.step, between, args.pm, args.gm, payloads)
+    schedule, made = repair(schedule, args.step, between, args.pm + REPAIR_ROOM[0], args.gm + REPAIR_ROOM[1],
+                            payloads)
     comment = (
         f"Gain schedule on q tuned by `wallmo tune --step {args.step:g} --schedule`: each of the {len(results)} "
         f"nodes for PM >= {args.pm:g} deg,\nGM >= {args.gm:g} dB over the payloads it can hold of {list(payloads)} "
         f"kg; {len(results) - len(failed)} of {len(results)} nodes verified;\nthen {made} reductions around "
-        f"{len(between)} random in-between configurations (seeds {REPAIR_SEEDS}); gains looked up every "
-        f"{schedule.every} steps\n(docs/tuning.md)"
+        f"{len(between)} random in-between configurations (seeds {REPAIR_SEEDS}, targets raised by {REPAIR_ROOM});"
+        f"\ngains looked up every {schedule.every} steps (docs/tuning.md)"
     )
     path = write_schedule(args.out, schedule, comment)
     print(f"wrote {path} ({len(results) - len(failed)} of {len(results)} nodes verified)")
