@@ -152,8 +152,8 @@ is almost all payload), which a schedule on q alone cannot know."""
 
 @pytest.mark.parametrize("name", list(SCHEDULED_DEVIATION_MM))
 def test_scheduled_scenarios_at_1ms(name: str) -> None:
-    """lift_1ms, move_1ms and slide_1ms run the schedule at 1 ms: the target reached at rest, the deviation the
-    documented figure."""
+    """lift_1ms, move_1ms and slide_1ms run the schedule at 1 ms: the path parameter at its target, joint 1 at rest,
+    the deviation the documented figure (Lift passes its verdict; Move and Slide do not, docs/tuning.md)."""
     from harness.master import run_scenario
 
     sc = Scenario.load(shipped(name))
