@@ -21,9 +21,10 @@ from fmpy.fmi1 import FMICallException
 from ..controllers import PIDGains
 from ..kinematics import Geometry
 from ..scenario import with_parameters
+from ..schedule import GainSchedule
 from .analysis import Grid, grid_step_limit
 from .linearise import OperatingPoint, shared
-from .loops import spectral_radius
+from .loops import largest_stable_step, spectral_radius
 
 __all__ = ["CHECK_GRID", "StepLimit", "StepLimits"]
 
@@ -72,7 +73,9 @@ class StepLimits:
     _points: dict[tuple, tuple[list[OperatingPoint], Geometry]] = field(default_factory=dict)
     _refusals: dict[tuple, str] = field(default_factory=dict)
 
-    def refusal(self, gains: PIDGains, parameters: Mapping[str, float], P: Sequence[float], step: float) -> str:
+    def refusal(
+        self, gains: PIDGains | GainSchedule, parameters: Mapping[str, float], P: Sequence[float], step: float
+    ) -> str:
         """Why a run at ``step`` with ``gains``, outer gain ``P`` and the FMU ``parameters`` cannot be trusted, or
         ``""``.  The loop is checked at ``step`` at every grid point first (one eigenvalue problem each); only
         where it is unstable is the largest stable step searched, for the message."""
@@ -81,18 +84,26 @@ class StepLimits:
         key = (gains, P, plant, float(step))
         if key not in self._refusals:
             points, geometry = self._grid(plant)
-            stable = all(spectral_radius(op, gains, geometry, step, P) < 1.0 for op in points)
+            stable = all(spectral_radius(op, _at(gains, op), geometry, step, P) < 1.0 for op in points)
             self._refusals[key] = "" if stable else self.limit(gains, dict(plant), P).refusal(step)
         return self._refusals[key]
 
-    def limit(self, gains: PIDGains, parameters: Mapping[str, float], P: Sequence[float]) -> StepLimit:
-        """The largest stable step of ``gains`` with outer gain ``P`` on the FMU with ``parameters``."""
+    def limit(self, gains: PIDGains | GainSchedule, parameters: Mapping[str, float], P: Sequence[float]) -> StepLimit:
+        """The largest stable step of ``gains`` (a schedule: its gains at each point, frozen) with outer gain ``P``
+        on the FMU with ``parameters``."""
         plant = tuple(sorted((k, float(v)) for k, v in parameters.items() if k not in _NOT_THE_PLANT))
         points, geometry = self._grid(plant)
         if not points:  # nothing the arm can hold: no loop to judge, the verdict will say what happens
             return StepLimit(math.inf, None)
-        h_max, at = grid_step_limit(gains, points, geometry, tuple(float(p) for p in P))
-        return StepLimit(h_max, at)
+        P = tuple(float(p) for p in P)
+        if isinstance(gains, PIDGains):
+            return StepLimit(*grid_step_limit(gains, points, geometry, P))
+        best, at = math.inf, None
+        for op in points:
+            h = largest_stable_step(op, gains.gains_at(op.q), geometry, P)
+            if h < best:
+                best, at = h, op
+        return StepLimit(best, at)
 
     def _grid(self, plant: tuple[tuple[str, float], ...]) -> tuple[list[OperatingPoint], Geometry]:
         """The holdable points of the grid for these plant parameters, linearised once."""
@@ -112,3 +123,8 @@ class StepLimits:
                 points = []
             self._points[plant] = (points, geometry)
         return self._points[plant]
+
+
+def _at(gains: PIDGains | GainSchedule, op: OperatingPoint) -> PIDGains:
+    """The gains the controller runs at an operating point: a schedule's, frozen there."""
+    return gains if isinstance(gains, PIDGains) else gains.gains_at(op.q)
