@@ -4,6 +4,9 @@ stable communication step.
 The grid covers the joint ranges (Table 3, ``inset`` inside each limit) and payloads from 0 to 130 kg, at rest.
 Points where the arm cannot be held (the holding torque beyond an actuator bound) are left out: the FMU clamps the
 command there and the loop is open (harness/stability.py, docs/trajectory_generation.md).
+
+The work per point runs in a :class:`~harness.tuning.parallel.PointPool` (``pool=``; worker processes, or this
+process) and reports to a :class:`~harness.tuning.progress.Progress` (``progress=``).
 """
 
 from __future__ import annotations
@@ -18,8 +21,18 @@ import numpy as np
 from ..controllers import PIDGains
 from ..kinematics import Geometry
 from .linearise import Linearizer, OperatingPoint, shared
-from .loops import PAPER_P, coupled_eigenvalues, is_stable, joint_loop, largest_stable_step, spectral_radius
-from .margins import Margins, margins
+from .loops import (
+    PAPER_P,
+    JointLoops,
+    PlantResponse,
+    coupled_eigenvalues,
+    is_stable,
+    largest_stable_step,
+    spectral_radius,
+)
+from .margins import Margins
+from .parallel import PointPool
+from .progress import Progress
 
 PAYLOADS = (0.0, 20.0, 40.0, 65.0, 90.0, 110.0, 130.0)
 """Payloads (kg) of the full grid."""
@@ -41,8 +54,12 @@ class Grid:
             axes.append(np.linspace(lo + d, hi - d, self.n))
         return [(float(a), float(b), float(c)) for a, b, c in itertools.product(*axes)]
 
-    def points(self, lin: Linearizer | None = None) -> list[OperatingPoint]:
-        """The holdable operating points (at rest) of the grid, linearised."""
+    def size(self) -> int:
+        """The number of operating points before the unholdable ones are left out."""
+        return self.n**3 * len(self.payloads)
+
+    def points(self, lin: Linearizer | None = None, progress: Progress | None = None) -> list[OperatingPoint]:
+        """The holdable operating points (at rest) of the grid, linearised (each point one ``progress`` step)."""
         lin = lin or shared()
         out = []
         for m in self.payloads:
@@ -50,6 +67,8 @@ class Grid:
                 op = lin.operating_point(q, (0.0, 0.0, 0.0), m)
                 if op.holdable:
                     out.append(op)
+                if progress:
+                    progress.advance()
         return out
 
 
@@ -113,12 +132,35 @@ class GridAnalysis:
 
 def point_margins(
     op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float | None, others: str = "loops",
-    joints: Iterable[int] = (1, 2, 3), P: Sequence[float] = PAPER_P,
+    joints: Iterable[int] = (1, 2, 3), P: Sequence[float] = PAPER_P, sensitivity: bool = True,
 ) -> tuple[bool, list[Margins]]:
-    """(coupled loop stable, margins of each joint in ``joints``) at one operating point."""
+    """(coupled loop stable, margins of each joint in ``joints``) at one operating point (``sensitivity`` False:
+    without the sensitivity peak, see :func:`harness.tuning.margins.margins`)."""
     stable = is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
-    return stable, [margins(joint_loop(op, gains, j, h, others, P, geometry).freqresp, dt=h).with_stability(stable)
-                    for j in joints]
+    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
+    return stable, [loops.margins(j, sensitivity).with_stability(stable) for j in joints]
+
+
+def meets_targets(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float | None, joint: int,
+                  pm: float, gm_db: float, others: str = "loops", P: Sequence[float] = PAPER_P) -> bool:
+    """True if joint ``joint``'s loop meets PM >= ``pm`` deg and GM >= ``gm_db`` dB (:meth:`Margins.meets`) with
+    the coupled loop stable: :func:`point_margins`' verdict, the eigenvalues only computed if the margins pass."""
+    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
+    if not loops.margins(joint, sensitivity=False).meets(pm, gm_db):
+        return False
+    return is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
+
+
+PointAnalysis = tuple[list[Margins] | None, bool, list[Margins], float]
+"""What :func:`analyse` needs of one point: (continuous margins or None, coupled sampled loop stable, sampled
+margins, spectral radius of the coupled sampled loop)."""
+
+
+def _analyse_point(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float, others: str,
+                   P: Sequence[float], continuous: bool) -> PointAnalysis:
+    mc = point_margins(op, gains, geometry, None, others, P=P)[1] if continuous else None
+    stable, ms = point_margins(op, gains, geometry, h, others, P=P)
+    return mc, stable, ms, spectral_radius(op, gains, geometry, h, P)
 
 
 def analyse(
@@ -130,30 +172,53 @@ def analyse(
     P: Sequence[float] = PAPER_P,
     step_limit: bool = True,
     continuous: bool = True,
+    pool: PointPool | None = None,
+    progress: Progress | None = None,
 ) -> GridAnalysis:
     """Worst-case margins per joint over ``points`` (continuous if ``continuous``, and at step h), the worst
-    spectral radius of the coupled sampled loop and (``step_limit``) the largest stable step over the grid."""
+    spectral radius of the coupled sampled loop and (``step_limit``) the largest stable step over the grid.
+
+    The points are evaluated in ``pool`` (it must hold them; None: in this process), in one ``progress`` stage.
+    """
     geometry = geometry or shared().geometry
+    points = list(points)
+    pool = pool or PointPool(points)
+    idx = pool.indices(points)
+    if progress:
+        progress.stage("margins over the grid", len(points))
+        progress.check("continuous and sampled" if continuous else "sampled", len(points))
+    per_point = pool.map(_analyse_point, idx, (gains, geometry, h, others, tuple(P), continuous), progress)
     cont = [WorstCase(j) for j in (1, 2, 3)]
     samp = [WorstCase(j) for j in (1, 2, 3)]
     n_unstable = 0
     worst_rho, worst_at = 0.0, None
-    for op in points:
-        if continuous:
-            _, mc = point_margins(op, gains, geometry, None, others, P=P)
+    for op, (mc, stable, ms, rho) in zip(points, per_point, strict=True):
+        if mc is not None:
             for w, m in zip(cont, mc, strict=True):
                 w.add(m, op)
-        stable, ms = point_margins(op, gains, geometry, h, others, P=P)
         for w, m in zip(samp, ms, strict=True):
             w.add(m, op)
-        rho = spectral_radius(op, gains, geometry, h, P)
         if rho > worst_rho:
             worst_rho, worst_at = rho, op
         n_unstable += not stable
     out = GridAnalysis(gains, h, cont, samp, len(points), n_unstable, worst_rho, worst_at)
     if step_limit:
-        out.h_max, out.h_max_at = grid_step_limit(gains, points, geometry, P)
+        if progress:
+            progress.check("largest stable step", len(points))
+        # One task: the search keeps a running minimum from point to point (grid_step_limit), a few ms a point.
+        h_max, at = pool.call(_step_limit, idx, (gains, geometry, tuple(P)))
+        out.h_max, out.h_max_at = h_max, None if at is None else points[at]
+        if progress:
+            progress.advance(len(points))
     return out
+
+
+def _step_limit(points: Sequence[OperatingPoint], gains: PIDGains, geometry: Geometry,
+                P: Sequence[float]) -> tuple[float, int | None]:
+    """:func:`grid_step_limit` with the point that sets it as its position in ``points`` (a worker's points are
+    copies of the caller's)."""
+    h_max, at = grid_step_limit(gains, points, geometry, P)
+    return h_max, None if at is None else next(k for k, op in enumerate(points) if op is at)
 
 
 def grid_step_limit(

@@ -1,19 +1,25 @@
 """The ``wallmo margins`` and ``wallmo tune`` subcommands (registered by harness/cli.py's parser through
-:func:`add_margins_parser` and :func:`add_tune_parser`)."""
+:func:`add_margins_parser` and :func:`add_tune_parser`).
+
+Both report their progress on stderr (:mod:`harness.tuning.progress`; ``--quiet``: none) and evaluate the grid
+points on ``--workers`` processes (default: one per core; :mod:`harness.tuning.parallel`).
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ..controllers import DEFAULT_STEP, PAPER_GAINS, PIDGains
 from ..files import Interrupted, replacing
-from ..options import between, positive
+from ..options import between, positive, positive_int
 
 if TYPE_CHECKING:
     from .analysis import Grid, GridAnalysis
+    from .progress import Progress
 
 GRID_NAMES = ("coarse", "full", "small")
 """The operating-point grids of ``--grid`` (:func:`grid`)."""
@@ -37,7 +43,20 @@ def _gains(args: argparse.Namespace) -> tuple[PIDGains, str]:
     return read_gains(args.gains), str(args.gains)
 
 
-def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> Path:
+def _progress(command: str, stages: int, args: argparse.Namespace) -> Progress:
+    from .progress import Progress
+
+    return Progress(command, stages, None if args.quiet else sys.stderr)
+
+
+def _workers(args: argparse.Namespace) -> int:
+    from .parallel import default_workers
+
+    return args.workers or default_workers()
+
+
+def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> tuple[Path, str]:
+    """Write the margins report (table and plots) to ``out``; returns its path and its text."""
     from .report import margins_markdown, plot_loops
 
     out.mkdir(parents=True, exist_ok=True)
@@ -51,40 +70,56 @@ def _report(a: GridAnalysis, title: str, out: Path, pm: float, gm_db: float) -> 
     path = out / "margins.md"
     with replacing(path) as tmp:
         tmp.write_text(text)
-    print(text)
-    print(f"wrote {path}")
-    return path
+    return path, text
 
 
 def _margins(args: argparse.Namespace) -> int:
     gains, label = _gains(args)
     from .analysis import analyse
+    from .parallel import PointPool
 
-    points = grid(args.grid).points()
-    a = analyse(gains, args.step, points, step_limit=not args.no_step_limit)
-    _report(a, f"Margins of {label}", Path(args.out), args.pm, args.gm)
+    progress = _progress("margins", 2, args)
+    g = grid(args.grid)
+    progress.stage("linearising the grid", g.size())
+    points = g.points(progress=progress)
+    with PointPool(points, _workers(args)) as pool:
+        a = analyse(gains, args.step, points, step_limit=not args.no_step_limit, pool=pool, progress=progress)
+    path, text = _report(a, f"Margins of {label}", Path(args.out), args.pm, args.gm)
+    progress.close()
+    print(text)
+    print(f"wrote {path}")
     return 0 if a.meets(args.pm, args.gm) else 3
 
 
 def _tune(args: argparse.Namespace) -> int:
     from .analysis import analyse
+    from .parallel import PointPool
     from .tune import tune, write_gains
 
-    points = grid(args.grid).points()
-    search = grid("coarse").points() if args.grid == "full" else None
-    result = tune(args.step, points, args.pm, args.gm, search_points=search)
-    comment = (
-        f"PI gains tuned by `wallmo tune --step {args.step:g}` for PM >= {args.pm:g} deg, GM >= {args.gm:g} dB over "
-        f"the {args.grid} grid ({len(points)} points)\nalpha = {result.alpha}, ratio = {result.ratio}; "
-        f"verified: {result.verified} (docs/tuning.md)"
-    )
-    path = write_gains(args.out, result.gains, comment)
+    progress = _progress("tune", 4, args)
+    g = grid(args.grid)
+    coarse = grid("coarse") if args.grid == "full" else None
+    progress.stage("linearising the grids" if coarse else "linearising the grid",
+                   g.size() + (coarse.size() if coarse else 0))
+    points = g.points(progress=progress)
+    search = coarse.points(progress=progress) if coarse else None
+    with PointPool(points + (search or []), _workers(args)) as pool:
+        result = tune(args.step, points, args.pm, args.gm, search_points=search, pool=pool, progress=progress)
+        comment = (
+            f"PI gains tuned by `wallmo tune --step {args.step:g}` for PM >= {args.pm:g} deg, GM >= {args.gm:g} dB "
+            f"over the {args.grid} grid ({len(points)} points)\nalpha = {result.alpha}, ratio = {result.ratio}; "
+            f"verified: {result.verified} (docs/tuning.md)"
+        )
+        path = write_gains(args.out, result.gains, comment)
+        try:
+            a = analyse(result.gains, args.step, points, step_limit=True, pool=pool, progress=progress)
+            report, text = _report(a, f"Margins of the tuned gains ({path.name})", Path(args.report), args.pm, args.gm)
+        except KeyboardInterrupt:
+            raise Interrupted([path]) from None
+    progress.close()
     print(f"wrote {path} (verified on the grid: {result.verified})")
-    try:
-        a = analyse(result.gains, args.step, points, step_limit=True)
-        _report(a, f"Margins of the tuned gains ({path.name})", Path(args.report), args.pm, args.gm)
-    except KeyboardInterrupt:
-        raise Interrupted([path]) from None
+    print(text)
+    print(f"wrote {report}")
     return 0 if result.verified else 3
 
 
@@ -94,6 +129,9 @@ def _common(p: argparse.ArgumentParser, step: float) -> None:
                    help="operating-point grid (full: 5x5x5 configurations x 7 payloads 0-130 kg)")
     p.add_argument("--pm", type=between(0.0, 180.0, "deg"), default=60.0, help="target phase margin, deg (default 60)")
     p.add_argument("--gm", type=between(0.0, math.inf, "dB"), default=10.0, help="target gain margin, dB (default 10)")
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help="processes evaluating the grid points (default: one per core; 1: this process alone)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def add_margins_parser(subparsers: Any) -> argparse.ArgumentParser:

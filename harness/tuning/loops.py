@@ -17,22 +17,39 @@ Loop transfer of joint j: L_j = C_j P_j, broken at joint j's torque input, with 
 (Fig. 7, P = 0.5 rad/s) is left open in L_j: it acts three decades below the velocity crossovers.  The
 closed-loop stability (``Margins.stable``, :func:`coupled_eigenvalues`) is that of the coupled three-joint loop
 *with* the outer loop, as in harness/stability.py.
+
+Two evaluations of L_j, equal to ~1e-12 (tests/test_tuning.py):
+
+* :func:`joint_loop`: L_j as a state-space model (the plant and all six controller states), for python-control
+  and the plots;
+* :class:`JointLoops`, the one the grid analysis and the tuner use: L_j from the plant's 3 x 3 responses, which do
+  not depend on the gains and come from one eigendecomposition of the plant per operating point
+  (:class:`PlantResponse`), and the PIDs' scalar responses.  With M = F X the loop transfer matrix at the torques
+  (X: tau -> (dq, dqd), F: (dq, dqd) -> -u), L_j = M_jj - M_jo (I + M_oo)^-1 M_oj, o the other two joints
+  (``"loops"``), or L_j = M_jj (``"free"``): a few array operations over all frequencies, where the state-space
+  model needs an eigendecomposition per candidate gain, and for joint 2 (a double eigenvalue once its loop is
+  open: its position and its integrator) a batched 12 x 12 solve.
+
+What depends on the operating point alone (the ZOH plant, the outer-loop gain K, the plant's modal form) is
+computed once per point and kept with it (:func:`memo`): the tuner evaluates the same points for every
+candidate gain.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import TypeVar
 
 import control
 import numpy as np
-from scipy.linalg import expm
 
 from ..controllers import PIDGains
 from ..kinematics import Geometry, jacobian
 from .linearise import OperatingPoint, shared
-from .margins import Margins, margins, ss_freqresp
+from .margins import FreqResp, Margins, default_grid, margins, ss_freqresp
 
 N_INF_CONTINUOUS = 1e6
 """The derivative-filter bandwidth (rad/s) used for N = inf in continuous time (C(s) must be proper)."""
@@ -42,15 +59,38 @@ PAPER_P = (0.5, 0.5, 1.0)
 
 OTHERS = ("loops", "free")
 
+MODAL_COND = 1e6
+"""Largest condition number of the plant's eigenvectors for which :class:`PlantResponse` uses the modal form (over
+the full grid they are at most ~20); above it, a batched solve."""
+
+T = TypeVar("T")
+
+
+def memo(op: OperatingPoint, key: Hashable, make: Callable[[], T]) -> T:
+    """``make()``, computed once per operating point and ``key`` and kept in the point's ``__dict__`` (the point
+    is frozen; what is kept depends on its fields and ``key`` alone, never on gains, so it stays valid)."""
+    store = op.__dict__.setdefault("_memo", {})
+    if key not in store:
+        store[key] = make()
+    return store[key]
+
+
+@lru_cache(maxsize=16)
+def frequency_grid(dt: float | None) -> np.ndarray:
+    """The margins' default frequency grid (:func:`harness.tuning.margins.default_grid`), one read-only array per
+    step, so that :class:`JointLoops` recognises it and evaluates the loops there once."""
+    w = default_grid(dt)
+    w.flags.writeable = False
+    return w
+
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation (A_d, B_d) of xdot = A x + B u at step h (block matrix exponential)."""
+    """Zero-order-hold discretisation (A_d, B_d) of xdot = A x + B u at step h: python-control's ``c2d`` (scipy's
+    matrix exponential of [[A, B], [0, 0]] h: bit for bit the block exponential this module took before, over the
+    full grid at steps from 5e-5 to 0.05 s, tests/test_tuning.py)."""
     n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = expm(M * h)
-    return E[:n, :n], E[:n, n:]
+    sysd = control.c2d(control.ss(A, B, np.zeros((1, n)), np.zeros((1, m))), h, "zoh")
+    return np.asarray(sysd.A), np.asarray(sysd.B)
 
 
 def filter_coefficients(gains: PIDGains, h: float) -> tuple[float, np.ndarray]:
@@ -75,10 +115,10 @@ def pid_tf(gains: PIDGains, joint: int, h: float | None = None) -> control.Trans
 
 
 def plant_matrices(op: OperatingPoint, h: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C) of tau -> qd: continuous, or ZOH-discretised at h."""
+    """(A, B, C) of tau -> qd: continuous, or ZOH-discretised at h (once per point and step)."""
     if h is None:
         return op.A, op.B, op.C
-    Ad, Bd = zoh(op.A, op.B, h)
+    Ad, Bd = memo(op, ("zoh", h), lambda: zoh(op.A, op.B, h))
     return Ad, Bd, op.C
 
 
@@ -180,6 +220,126 @@ def outer_gain(geometry: Geometry, q: Sequence[float], P: Sequence[float] = PAPE
     return np.linalg.solve(J, np.diag(np.asarray(P, dtype=float)) @ J)
 
 
+def _point_outer_gain(op: OperatingPoint, geometry: Geometry, P: Sequence[float] | None) -> np.ndarray | None:
+    """:func:`outer_gain` at the point's configuration, once per point (None: no outer loop)."""
+    if P is None:
+        return None
+    key = ("K", geometry, tuple(float(p) for p in P))
+    return memo(op, key, lambda: outer_gain(geometry, op.q, P))
+
+
+class PlantResponse:
+    """The part of every joint loop at one operating point that does not depend on the gains: the plant's
+    responses from the torques to W = K dq + dqd (what the PI part sees: e = -W) and to V = dqd (what a derivative
+    on the measurement sees: sigma = -V), continuous (s = jw) or ZOH-sampled at h (z = e^{jwh}).
+
+    From one eigendecomposition of the plant, X(s) = T diag(1 / (s - lambda)) T^-1 B, when its eigenvectors T
+    are well conditioned (:data:`MODAL_COND`), else by a batched solve of (s I - A) X = B.
+    """
+
+    def __init__(self, op: OperatingPoint, h: float | None, K: np.ndarray | None) -> None:
+        """The plant of ``op`` (ZOH at h, or continuous for h None) with the outer-loop gain ``K`` (None: none)."""
+        A, B, _ = plant_matrices(op, h)
+        self.dt = h
+        K = np.zeros((3, 3)) if K is None else np.asarray(K, dtype=float)
+        # Rows of (W, V) over the state (dq, dqd): W = K dq + dqd, V = dqd.
+        self._out = np.vstack([np.hstack([K, np.eye(3)]), np.hstack([np.zeros((3, 3)), np.eye(3)])])
+        lam, T = np.linalg.eig(A)
+        self._modal = bool(np.isfinite(T).all()) and np.linalg.cond(T) < MODAL_COND
+        if self._modal:
+            self._lam, self._left, self._right = lam, self._out @ T, np.linalg.solve(T, B)
+        else:
+            self._A, self._B = np.asarray(A, dtype=complex), np.asarray(B, dtype=complex)
+
+    @staticmethod
+    def of(op: OperatingPoint, h: float | None, geometry: Geometry, P: Sequence[float] | None) -> PlantResponse:
+        """The response of ``op``'s plant at step h with the outer loop diag(P), once per point."""
+        K = _point_outer_gain(op, geometry, P)
+        key = ("plant response", h, geometry, None if P is None else tuple(float(p) for p in P))
+        return memo(op, key, lambda: PlantResponse(op, h, K))
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(W, V) at the frequencies w (rad/s), each of shape (len(w), 3, 3): [k, i, j] is torque j -> output i."""
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        s = np.exp(1j * w * self.dt) if self.dt is not None else 1j * w
+        if self._modal:
+            X = (self._left[None, :, :] / (s[:, None] - self._lam[None, :])[:, None, :]) @ self._right
+        else:
+            eye = np.eye(self._A.shape[0])
+            X = self._out @ np.linalg.solve(s[:, None, None] * eye - self._A, np.broadcast_to(self._B, (len(s),
+                                                                                                     *self._B.shape)))
+        return X[:, :3, :], X[:, 3:, :]
+
+
+def pid_response(gains: PIDGains, h: float | None, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C_PI, C_D) of the three PIDs at the frequencies w, each of shape (len(w), 3): the PI part, on the error,
+    kp + ki / s or kp + ki h / (z - 1), and the derivative part, on sigma, kd N s / (s + N) or b (z - 1) / (z - a)
+    (module docstring)."""
+    kp, ki = (np.asarray(g, dtype=float) for g in (gains.kp, gains.ki))
+    w = np.atleast_1d(np.asarray(w, dtype=float))
+    if h is None:
+        N = N_INF_CONTINUOUS if math.isinf(gains.derivative_filter) else gains.derivative_filter
+        s = (1j * w)[:, None]
+        return kp + ki / s, np.asarray(gains.kd, dtype=float) * N * s / (s + N)
+    a, b = filter_coefficients(gains, h)
+    z = np.exp(1j * w * h)[:, None]
+    return kp + ki * h / (z - 1.0), b * (z - 1.0) / (z - a)
+
+
+class JointLoops:
+    """The loop transfers L_1, L_2, L_3 at one operating point for one set of gains, from the plant's response
+    (:class:`PlantResponse`) and the PIDs' (:func:`pid_response`): M = F X, then L_j = M_jj - M_jo (I + M_oo)^-1
+    M_oj with the other joints held by their loops, or M_jj with them free (module docstring).
+
+    On ``grid`` (by identity; :func:`frequency_grid`) M is computed once for the three joints.
+    """
+
+    def __init__(self, plant: PlantResponse, gains: PIDGains, h: float | None, others: str = "loops",
+                 grid: np.ndarray | None = None) -> None:
+        """The loops of ``gains`` at step h (None: continuous) with the other joints as ``others``."""
+        if others not in OTHERS:
+            raise ValueError(f"others = {others!r}: one of {OTHERS}")
+        self.plant, self.gains, self.dt, self.others = plant, gains, h, others
+        self.grid = frequency_grid(h) if grid is None else grid
+        self._M_grid: np.ndarray | None = None
+
+    def matrix(self, w: np.ndarray) -> np.ndarray:
+        """M(w), shape (len(w), 3, 3): [k, i, j] is the transfer from torque j to -u_i, the loop open everywhere."""
+        if w is self.grid:
+            if self._M_grid is None:
+                self._M_grid = self._matrix(w)
+            return self._M_grid
+        return self._matrix(w)
+
+    def _matrix(self, w: np.ndarray) -> np.ndarray:
+        W, V = self.plant(w)
+        cpi, cd = pid_response(self.gains, self.dt, w)
+        # -u = C_PI (K dq + dqd) + C_D dqd (derivative on the measurement) or (C_PI + C_D) (K dq + dqd) (on e).
+        if self.gains.derivative_on_measurement:
+            return cpi[:, :, None] * W + cd[:, :, None] * V
+        return (cpi + cd)[:, :, None] * W
+
+    def response(self, joint: int, w: np.ndarray) -> np.ndarray:
+        """L_j at the frequencies w (rad/s) for joint 1..3."""
+        M = self.matrix(w if w is self.grid else np.atleast_1d(np.asarray(w, dtype=float)))
+        j = joint - 1
+        if self.others == "free":
+            return M[:, j, j]
+        p, q = (k for k in range(3) if k != j)
+        # (I + M_oo)^-1 = [[1 + M_qq, -M_pq], [-M_qp, 1 + M_pp]] / det.
+        a, b, c, d = 1.0 + M[:, p, p], M[:, p, q], M[:, q, p], 1.0 + M[:, q, q]
+        u, v = M[:, p, j], M[:, q, j]
+        return M[:, j, j] - (M[:, j, p] * (d * u - b * v) + M[:, j, q] * (a * v - c * u)) / (a * d - b * c)
+
+    def freqresp(self, joint: int) -> FreqResp:
+        """L_j as a vectorised function of w, for :func:`harness.tuning.margins.margins`."""
+        return lambda w: self.response(joint, w)
+
+    def margins(self, joint: int, sensitivity: bool = True) -> Margins:
+        """The margins of L_j on the grid (``sensitivity``: with the sensitivity peak Ms, else nan)."""
+        return margins(self.freqresp(joint), dt=self.dt, w=self.grid, sensitivity=sensitivity)
+
+
 def closed_loop_matrix(
     Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, gains: PIDGains, h: float
 ) -> np.ndarray:
@@ -214,7 +374,7 @@ def joint_loop(
 ) -> Loop:
     """The loop transfer L_j of joint 1..3 broken at its torque, continuous (h None) or at the communication step
     h, with the outer loop diag(P) closed (None: left open) and the other joints as ``others``."""
-    K = None if P is None else outer_gain(geometry or shared().geometry, op.q, P)
+    K = _point_outer_gain(op, geometry or shared().geometry, P)
     A, B, C = loop_system(op, gains, h, K, joint, others)
     return Loop(joint, A, B, C, 0.0, h, others)
 
@@ -228,10 +388,9 @@ def coupled_eigenvalues(
 ) -> np.ndarray:
     """Eigenvalues of the coupled three-joint loop with the outer loop diag(P) (continuous: s-plane, sorted by
     decreasing real part; at step h: z-plane, by decreasing magnitude)."""
-    K = None if P is None else outer_gain(geometry, op.q, P)
+    K = _point_outer_gain(op, geometry, P)
     lam = np.linalg.eigvals(loop_system(op, gains, h, K)[0])
     return lam[np.argsort(-lam.real)] if h is None else lam[np.argsort(-np.abs(lam))]
-
 
 
 def is_stable(lam: np.ndarray, h: float | None) -> bool:
@@ -284,8 +443,5 @@ def joint_margins(
 ) -> list[Margins]:
     """The margins of the three joint loops at one operating point, each with the coupled loop's stability."""
     stable = is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
-    out = []
-    for j in (1, 2, 3):
-        L = joint_loop(op, gains, j, h, others, P, geometry)
-        out.append(margins(L.freqresp, dt=h).with_stability(stable))
-    return out
+    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
+    return [loops.margins(j).with_stability(stable) for j in (1, 2, 3)]

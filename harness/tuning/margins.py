@@ -37,8 +37,8 @@ FreqResp = Callable[[np.ndarray], np.ndarray]
 class Margins:
     """Margins of one loop.  Infinite values mean no crossing (e.g. GM = inf: the phase never reaches -180 deg).
 
-    ``gm`` (factor), ``pm`` (deg), ``dm`` (s), ``ms`` (factor), ``wgc`` / ``wpc`` (rad/s) the crossover
-    frequencies that set PM / GM (nan if none), ``gm_low`` the lower gain margin (0 if none), ``dt`` the
+    ``gm`` (factor), ``pm`` (deg), ``dm`` (s), ``ms`` (factor; nan if not computed), ``wgc`` / ``wpc`` (rad/s) the
+    crossover frequencies that set PM / GM (nan if none), ``gm_low`` the lower gain margin (0 if none), ``dt`` the
     sampling step (None: continuous), ``stable`` whether the nominal closed loop is stable (None: not known).
     """
 
@@ -91,11 +91,13 @@ def _roots(fun: Callable[[float], float], w: np.ndarray, values: np.ndarray) -> 
     return out
 
 
-def margins(L: FreqResp, dt: float | None = None, w: np.ndarray | None = None) -> Margins:
+def margins(L: FreqResp, dt: float | None = None, w: np.ndarray | None = None, sensitivity: bool = True) -> Margins:
     """The margins of the loop whose frequency response is ``L`` (a vectorised function of w in rad/s).
 
     ``dt`` is the sampling step of a discrete loop (the grid then stops below the Nyquist frequency and the
-    delay margin is also given in steps); ``w`` overrides the default grid (:func:`default_grid`).
+    delay margin is also given in steps); ``w`` overrides the default grid (:func:`default_grid`; ``L`` is called
+    with this very array, so it may recognise it); ``sensitivity`` False leaves out the sensitivity peak (Ms nan),
+    a third of the work, for a pass/fail check on PM and GM (:meth:`Margins.meets`).
     """
     w = default_grid(dt) if w is None else np.asarray(w, dtype=float)
     Lw = L(w)
@@ -130,6 +132,8 @@ def margins(L: FreqResp, dt: float | None = None, w: np.ndarray | None = None) -
             gm, wpc = 1.0 / mag, x
         elif mag > 1.0:
             gm_low = max(gm_low, 1.0 / mag)
+    if not sensitivity:
+        return Margins(gm=gm, pm=pm, dm=dm, ms=math.nan, wgc=wgc, wpc=wpc, gm_low=gm_low, dt=dt)
     # Sensitivity peak (with the limit w -> inf of a continuous loop, or the Nyquist frequency of a discrete one).
     w_end = math.pi / dt if dt is not None else 1e12
     ms_end = float(abs(1.0 / (1.0 + one(w_end))))

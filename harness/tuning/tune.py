@@ -29,6 +29,11 @@ larger ki_1 lowers joint 3's limit), so the later joints may come out lower.  Th
 joints on the full grid; if that fails the heuristic gains are kept.  kp is not raised: the gain margin at the
 lightest inertia (0 kg, the arm folded) caps it, and a derivative term only adds to that capped
 high-frequency gain (docs/tuning.md).
+
+Each check of candidate gains is a pass over the grid that stops at the first failing point; the point that
+failed last is tried first, since the same point usually fails the next candidate too.  The passes run in a
+:class:`~harness.tuning.parallel.PointPool` (``pool=``) and report to a :class:`~harness.tuning.progress.Progress`
+(``progress=``) in two stages: the proportional gains (the search and its verification) and the integral gains.
 """
 
 from __future__ import annotations
@@ -42,8 +47,10 @@ import numpy as np
 
 from ..controllers import PIDGains
 from ..files import replacing
-from .analysis import point_margins
+from .analysis import meets_targets
 from .linearise import OperatingPoint, shared
+from .parallel import PointPool
+from .progress import Progress
 
 ALPHAS = tuple(0.8 * 0.85**k for k in range(28))
 RATIOS = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
@@ -84,27 +91,36 @@ def pi_gains(alpha: Sequence[float], ratio: Sequence[float], j_lo: Sequence[floa
     return replace(base, kp=kp, ki=ki, kd=(0.0, 0.0, 0.0))
 
 
-def _passes(gains: PIDGains, h: float, points: Sequence[OperatingPoint], joint: int, others: str,
-            pm: float, gm_db: float, order: list[int]) -> bool:
-    """Joint ``joint``'s sampled loop meets the targets at every point (failing points first, moved to the front
-    of ``order``)."""
-    geometry = shared().geometry
-    for pos, k in enumerate(order):
-        stable, (m,) = point_margins(points[k], gains, geometry, h, others, joints=(joint,))
-        if not (m.meets(pm, gm_db) and (others == "free" or stable)):
-            order.insert(0, order.pop(pos))
-            return False
-    return True
+def _passes(gains: PIDGains, h: float, pool: PointPool, idx: Sequence[int], joint: int, pm: float, gm_db: float,
+            order: list[int], progress: Progress | None, note: str) -> bool:
+    """Joint ``joint``'s sampled loop meets the targets at every point ``idx`` of the pool, in the order ``order``
+    (positions in ``idx``; the first failing point is moved to its front); ``note`` for the progress line."""
+    if progress:
+        progress.check(note, len(order))
+    args = (gains, shared().geometry, h, joint, pm, gm_db)
+    k = pool.first_failure(meets_targets, [idx[i] for i in order], args, progress)
+    if k is None:
+        return True
+    order.insert(0, order.pop(k))
+    return False
 
 
 def maximise_integral(gains: PIDGains, h: float, points: Sequence[OperatingPoint], pm: float = 60.0,
                       gm_db: float = 10.0, joints: Sequence[int] = (1, 2, 3), down: float = 8.0, up: float = 16.0,
-                      iterations: int = 9, backoff: float = 0.97) -> tuple[PIDGains, bool]:
+                      iterations: int = 9, backoff: float = 0.97, pool: PointPool | None = None,
+                      progress: Progress | None = None) -> tuple[PIDGains, bool]:
     """Raise each ki_j (in the order ``joints``) to the largest value in [ki / down, ki up] that meets the targets at
     every point (bisection on log ki, ``iterations`` halvings, then x ``backoff`` for a little room); returns the
-    gains and whether all three joints then pass at every point (if not, ``gains`` is returned unchanged)."""
+    gains and whether all three joints then pass at every point (if not, ``gains`` is returned unchanged).  The
+    points are evaluated in ``pool`` (None: in this process), as one ``progress`` stage."""
+    points = list(points)
+    pool = pool or PointPool(points)
+    idx = pool.indices(points)
+    n = len(points)
+    if progress:
+        progress.stage("integral gains", (len(joints) * iterations + 3) * n)
     g = gains
-    orders = {j: list(range(len(points))) for j in (1, 2, 3)}
+    orders = {j: list(range(n)) for j in (1, 2, 3)}
     for joint in joints:
         j = joint - 1
 
@@ -113,30 +129,38 @@ def maximise_integral(gains: PIDGains, h: float, points: Sequence[OperatingPoint
 
         lo, hi = math.log(g.ki[j] / down), math.log(g.ki[j] * up)
         best = None
-        for _ in range(iterations):
+        for step in range(iterations):
             mid = 0.5 * (lo + hi)
-            if _passes(with_ki(math.exp(mid)), h, points, joint, "loops", pm, gm_db, orders[joint]):
+            note = f"joint {joint}, ki {math.exp(mid):.4g}, step {step + 1}/{iterations}"
+            if _passes(with_ki(math.exp(mid)), h, pool, idx, joint, pm, gm_db, orders[joint], progress, note):
                 lo, best = mid, math.exp(mid)
             else:
                 hi = mid
         if best is not None:
             g = with_ki(best * backoff)
-    ok = all(_passes(g, h, points, j, "loops", pm, gm_db, list(range(len(points)))) for j in (1, 2, 3))
+    ok = all(_passes(g, h, pool, idx, j, pm, gm_db, list(range(n)), progress, f"verifying joint {j}")
+             for j in (1, 2, 3))
     return (g, True) if ok else (gains, False)
 
 
 def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: float = 10.0,
          base: PIDGains | None = None, search_points: Sequence[OperatingPoint] | None = None,
-         maximise_ki: bool = True) -> Tuning:
+         maximise_ki: bool = True, pool: PointPool | None = None, progress: Progress | None = None) -> Tuning:
     """PI gains for communication step h that meet phase margin >= pm deg and gain margin >= gm_db dB at every
     operating point in ``points`` (module docstring for the method).  ``search_points`` (e.g. a coarser grid)
     speeds up the search; the result is then verified on ``points`` and alpha lowered where it fails.  With
     ``maximise_ki`` each ki is then raised to its largest value that still meets the targets on ``points``
-    (:func:`maximise_integral`; ``Tuning.ratio`` stays the heuristic's r)."""
+    (:func:`maximise_integral`; ``Tuning.ratio`` stays the heuristic's r).  The points are evaluated in ``pool``
+    (it must hold both sets; None: in this process), reported to ``progress`` in two stages."""
     if not points:
         raise ValueError("no operating points to tune on")
     full = list(points)
     points = list(search_points) if search_points else full
+    in_full = {id(op) for op in full}
+    pool = pool or PointPool(full + [op for op in points if id(op) not in in_full])
+    full_idx, idx = pool.indices(full), pool.indices(points)
+    if progress:
+        progress.stage("proportional gains")
     j_lo, j_hi = inertia_range(full)
     alpha = [0.2, 0.2, 0.2]
     ratio = [4.0, 4.0, 4.0]
@@ -150,13 +174,15 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
                     al, ra = list(alpha), list(ratio)
                     al[j], ra[j] = a, r
                     g = pi_gains(al, ra, j_lo, j_hi, h, base)
-                    if _passes(g, h, points, j + 1, "loops", pm, gm_db, order):
+                    if _passes(g, h, pool, idx, j + 1, pm, gm_db, order, progress,
+                               f"joint {j + 1}, alpha {a:.3g}, r {r:g}"):
                         alpha[j], ratio[j], hit = a, r, True
                         break
                 if hit:
                     break
         g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
-        if all(_passes(g, h, points, j + 1, "loops", pm, gm_db, list(range(len(points)))) for j in range(3)):
+        if all(_passes(g, h, pool, idx, j + 1, pm, gm_db, list(range(len(points))), progress,
+                       f"checking joint {j + 1}") for j in range(3)):
             verified = True
             break
     if search_points:
@@ -164,7 +190,8 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
         for _ in range(20):
             g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
             failing = [j for j in range(3)
-                       if not _passes(g, h, full, j + 1, "loops", pm, gm_db, list(range(len(full))))]
+                       if not _passes(g, h, pool, full_idx, j + 1, pm, gm_db, list(range(len(full))), progress,
+                                      f"verifying joint {j + 1} on all {len(full)} points")]
             if not failing:
                 verified = True
                 break
@@ -172,7 +199,9 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
                 alpha[j] *= 0.85
     g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
     if maximise_ki and verified:
-        g, _ = maximise_integral(g, h, full, pm, gm_db)
+        g, _ = maximise_integral(g, h, full, pm, gm_db, pool=pool, progress=progress)
+    elif progress:
+        progress.stage("integral gains: not raised" + ("" if verified else ", the gains were not verified"), 0)
     return Tuning(g, h, pm, gm_db, (alpha[0], alpha[1], alpha[2]), (ratio[0], ratio[1], ratio[2]),
                   (float(j_lo[0]), float(j_lo[1]), float(j_lo[2])), (float(j_hi[0]), float(j_hi[1]), float(j_hi[2])),
                   verified)
