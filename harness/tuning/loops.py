@@ -228,28 +228,50 @@ def _point_outer_gain(op: OperatingPoint, geometry: Geometry, P: Sequence[float]
     return memo(op, key, lambda: outer_gain(geometry, op.q, P))
 
 
+def frequency_variable(w: np.ndarray, h: float | None) -> np.ndarray:
+    """The variable the loops are written in at the frequencies w (rad/s): s = jw (h None), or z - 1 =
+    expm1(jwh) at step h, accurate where z is close to 1 (the low frequencies, where exp(jwh) - 1 would cancel)."""
+    return 1j * w if h is None else np.expm1(1j * w * h)
+
+
 class PlantResponse:
     """The part of every joint loop at one operating point that does not depend on the gains: the plant's
     responses from the torques to W = K dq + dqd (what the PI part sees: e = -W) and to V = dqd (what a derivative
-    on the measurement sees: sigma = -V), continuous (s = jw) or ZOH-sampled at h (z = e^{jwh}).
+    on the measurement sees: sigma = -V), continuous or ZOH-sampled at h, in the variable x of
+    :func:`frequency_variable` (s, or z - 1).
 
-    From one eigendecomposition of the plant, X(s) = T diag(1 / (s - lambda)) T^-1 B, when its eigenvectors T
-    are well conditioned (:data:`MODAL_COND`), else by a batched solve of (s I - A) X = B.
+    From one eigendecomposition of the continuous plant, A = T diag(mu) T^-1, when T is well conditioned
+    (:data:`MODAL_COND`; over the full grid cond(T) <= ~20): continuous X(s) = T diag(1 / (s - mu)) T^-1 B;
+    ZOH-sampled, A_d = T diag(e^{mu h}) T^-1 and B_d = T diag((e^{mu h} - 1) / mu) T^-1 B, so with x = z - 1,
+    X = T diag(phi / (x - expm1(mu h))) T^-1 B, phi = expm1(mu h) / mu (h for mu = 0): every difference near z = 1
+    without cancellation.  Otherwise, a batched solve of (s I - A) X = B or (z I - A_d) X = B_d.
     """
 
     def __init__(self, op: OperatingPoint, h: float | None, K: np.ndarray | None) -> None:
         """The plant of ``op`` (ZOH at h, or continuous for h None) with the outer-loop gain ``K`` (None: none)."""
-        A, B, _ = plant_matrices(op, h)
         self.dt = h
         K = np.zeros((3, 3)) if K is None else np.asarray(K, dtype=float)
         # Rows of (W, V) over the state (dq, dqd): W = K dq + dqd, V = dqd.
         self._out = np.vstack([np.hstack([K, np.eye(3)]), np.hstack([np.zeros((3, 3)), np.eye(3)])])
-        lam, T = np.linalg.eig(A)
+        mu, T = np.linalg.eig(op.A)
         self._modal = bool(np.isfinite(T).all()) and np.linalg.cond(T) < MODAL_COND
         if self._modal:
-            self._lam, self._left, self._right = lam, self._out @ T, np.linalg.solve(T, B)
+            right = np.linalg.solve(T, op.B)
+            if h is None:
+                self._poles = mu
+            else:
+                self._poles = np.expm1(mu * h)
+                phi = np.full(mu.shape, h, dtype=complex)
+                nonzero = mu != 0.0
+                phi[nonzero] = self._poles[nonzero] / mu[nonzero]
+                right = phi[:, None] * right
+            self._left, self._right = self._out @ T, right
+            # X = sum_k left[:, k] right[k, :] / (x - pole_k): the products of each mode, flattened, so that the
+            # response over all frequencies is one matrix product.
+            self._modes = (self._left.T[:, :, None] * right[:, None, :]).reshape(len(mu), -1)
         else:
-            self._A, self._B = np.asarray(A, dtype=complex), np.asarray(B, dtype=complex)
+            Ap, Bp, _ = plant_matrices(op, h)
+            self._A, self._B = np.asarray(Ap, dtype=complex), np.asarray(Bp, dtype=complex)
 
     @staticmethod
     def of(op: OperatingPoint, h: float | None, geometry: Geometry, P: Sequence[float] | None) -> PlantResponse:
@@ -258,32 +280,51 @@ class PlantResponse:
         key = ("plant response", h, geometry, None if P is None else tuple(float(p) for p in P))
         return memo(op, key, lambda: PlantResponse(op, h, K))
 
+    def _shift(self) -> float:
+        """s or z in terms of the variable x (x or x + 1), for the solve of the ill-conditioned case."""
+        return 0.0 if self.dt is None else 1.0
+
+    def at(self, x: complex) -> tuple[np.ndarray, np.ndarray]:
+        """(W, V), each 3 x 3, at one value x of the variable (:func:`frequency_variable`)."""
+        if self._modal:
+            X = self._left @ (self._right / (x - self._poles)[:, None])
+        else:
+            X = self._out @ np.linalg.solve((x + self._shift()) * np.eye(self._A.shape[0]) - self._A, self._B)
+        return X[:3], X[3:]
+
     def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(W, V) at the frequencies w (rad/s), each of shape (len(w), 3, 3): [k, i, j] is torque j -> output i."""
-        w = np.atleast_1d(np.asarray(w, dtype=float))
-        s = np.exp(1j * w * self.dt) if self.dt is not None else 1j * w
+        x = frequency_variable(np.atleast_1d(np.asarray(w, dtype=float)), self.dt)
         if self._modal:
-            X = (self._left[None, :, :] / (s[:, None] - self._lam[None, :])[:, None, :]) @ self._right
+            X = ((1.0 / (x[:, None] - self._poles[None, :])) @ self._modes).reshape(len(x), self._out.shape[0], -1)
         else:
             eye = np.eye(self._A.shape[0])
+            s = x + self._shift()
             X = self._out @ np.linalg.solve(s[:, None, None] * eye - self._A, np.broadcast_to(self._B, (len(s),
                                                                                                      *self._B.shape)))
         return X[:, :3, :], X[:, 3:, :]
 
 
-def pid_response(gains: PIDGains, h: float | None, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(C_PI, C_D) of the three PIDs at the frequencies w, each of shape (len(w), 3): the PI part, on the error,
-    kp + ki / s or kp + ki h / (z - 1), and the derivative part, on sigma, kd N s / (s + N) or b (z - 1) / (z - a)
-    (module docstring)."""
-    kp, ki = (np.asarray(g, dtype=float) for g in (gains.kp, gains.ki))
-    w = np.atleast_1d(np.asarray(w, dtype=float))
+def pid_coefficients(gains: PIDGains, h: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(kp, g_i, g_d, p_d) of the three PIDs in the variable x of :func:`frequency_variable`: the PI part, on the
+    error, is kp + g_i / x, the derivative part, on sigma, g_d x / (x - p_d).  Continuous (x = s): g_i = ki,
+    g_d = kd N, p_d = -N; sampled (x = z - 1): g_i = ki h, g_d = b, p_d = a - 1 = -N h / (1 + N h) (module
+    docstring: kp + ki h / (z - 1) and b (z - 1) / (z - a))."""
+    kp, ki, kd = (np.asarray(g, dtype=float) for g in (gains.kp, gains.ki, gains.kd))
+    N = gains.derivative_filter
     if h is None:
-        N = N_INF_CONTINUOUS if math.isinf(gains.derivative_filter) else gains.derivative_filter
-        s = (1j * w)[:, None]
-        return kp + ki / s, np.asarray(gains.kd, dtype=float) * N * s / (s + N)
-    a, b = filter_coefficients(gains, h)
-    z = np.exp(1j * w * h)[:, None]
-    return kp + ki * h / (z - 1.0), b * (z - 1.0) / (z - a)
+        N = N_INF_CONTINUOUS if math.isinf(N) else N
+        return kp, ki, kd * N, -N
+    _, b = filter_coefficients(gains, h)
+    return kp, ki * h, b, -1.0 if math.isinf(N) else -N * h / (1.0 + N * h)
+
+
+def pid_response(gains: PIDGains, h: float | None, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(C_PI, C_D) of the three PIDs at the frequencies w (rad/s), each of shape (len(w), 3): kp + ki / s or
+    kp + ki h / (z - 1) on the error, kd N s / (s + N) or b (z - 1) / (z - a) on sigma (:func:`pid_coefficients`)."""
+    kp, g_i, g_d, p_d = pid_coefficients(gains, h)
+    x = frequency_variable(np.atleast_1d(np.asarray(w, dtype=float)), h)[:, None]
+    return kp + g_i / x, g_d * x / (x - p_d)
 
 
 class JointLoops:
@@ -291,7 +332,9 @@ class JointLoops:
     (:class:`PlantResponse`) and the PIDs' (:func:`pid_response`): M = F X, then L_j = M_jj - M_jo (I + M_oo)^-1
     M_oj with the other joints held by their loops, or M_jj with them free (module docstring).
 
-    On ``grid`` (by identity; :func:`frequency_grid`) M is computed once for the three joints.
+    On ``grid`` (by identity; :func:`frequency_grid`) M is computed once for the three joints; a single frequency
+    (the margins' root search asks for one at a time) takes a scalar path, the same formulas without the arrays'
+    overhead.
     """
 
     def __init__(self, plant: PlantResponse, gains: PIDGains, h: float | None, others: str = "loops",
@@ -301,6 +344,7 @@ class JointLoops:
             raise ValueError(f"others = {others!r}: one of {OTHERS}")
         self.plant, self.gains, self.dt, self.others = plant, gains, h, others
         self.grid = frequency_grid(h) if grid is None else grid
+        self._pid = pid_coefficients(gains, h)
         self._M_grid: np.ndarray | None = None
 
     def matrix(self, w: np.ndarray) -> np.ndarray:
@@ -309,20 +353,32 @@ class JointLoops:
             if self._M_grid is None:
                 self._M_grid = self._matrix(w)
             return self._M_grid
-        return self._matrix(w)
+        return self._matrix(np.atleast_1d(np.asarray(w, dtype=float)))
 
     def _matrix(self, w: np.ndarray) -> np.ndarray:
         W, V = self.plant(w)
         cpi, cd = pid_response(self.gains, self.dt, w)
+        return self._combine(cpi[:, :, None], cd[:, :, None], W, V)
+
+    def _combine(self, cpi: np.ndarray, cd: np.ndarray, W: np.ndarray, V: np.ndarray) -> np.ndarray:
         # -u = C_PI (K dq + dqd) + C_D dqd (derivative on the measurement) or (C_PI + C_D) (K dq + dqd) (on e).
         if self.gains.derivative_on_measurement:
-            return cpi[:, :, None] * W + cd[:, :, None] * V
-        return (cpi + cd)[:, :, None] * W
+            return cpi * W + cd * V
+        return (cpi + cd) * W
+
+    def _matrix_at(self, w: float) -> np.ndarray:
+        """M at one frequency w (rad/s), 3 x 3."""
+        x = complex(frequency_variable(np.float64(w), self.dt))
+        W, V = self.plant.at(x)
+        kp, g_i, g_d, p_d = self._pid
+        return self._combine((kp + g_i / x)[:, None], (g_d * (x / (x - p_d)))[:, None], W, V)
 
     def response(self, joint: int, w: np.ndarray) -> np.ndarray:
         """L_j at the frequencies w (rad/s) for joint 1..3."""
-        M = self.matrix(w if w is self.grid else np.atleast_1d(np.asarray(w, dtype=float)))
         j = joint - 1
+        if w is not self.grid and np.size(w) == 1:
+            return np.array([self._effective(self._matrix_at(float(np.ravel(w)[0])).tolist(), j)])
+        M = self.matrix(w)
         if self.others == "free":
             return M[:, j, j]
         p, q = (k for k in range(3) if k != j)
@@ -330,6 +386,15 @@ class JointLoops:
         a, b, c, d = 1.0 + M[:, p, p], M[:, p, q], M[:, q, p], 1.0 + M[:, q, q]
         u, v = M[:, p, j], M[:, q, j]
         return M[:, j, j] - (M[:, j, p] * (d * u - b * v) + M[:, j, q] * (a * v - c * u)) / (a * d - b * c)
+
+    def _effective(self, M: list[list[complex]], j: int) -> complex:
+        """L_j from one 3 x 3 M (as lists: plain complex arithmetic), the formula of :meth:`response`."""
+        if self.others == "free":
+            return M[j][j]
+        p, q = (k for k in range(3) if k != j)
+        a, b, c, d = 1.0 + M[p][p], M[p][q], M[q][p], 1.0 + M[q][q]
+        u, v = M[p][j], M[q][j]
+        return M[j][j] - (M[j][p] * (d * u - b * v) + M[j][q] * (a * v - c * u)) / (a * d - b * c)
 
     def freqresp(self, joint: int) -> FreqResp:
         """L_j as a vectorised function of w, for :func:`harness.tuning.margins.margins`."""
