@@ -12,7 +12,7 @@ from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
-from .files import Interrupted, absolute, replacing
+from .files import Interrupted, absolute, read_text, replacing
 from .generators import GENERATORS
 from .options import positive, positive_int
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path, refused_parameter
@@ -30,6 +30,17 @@ from .scenario import (
     with_parameters,
 )
 from .tuning.cli import add_margins_parser, add_tune_parser
+
+__all__ = [
+    "EXIT_CODES",
+    "EXIT_ERROR",
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "build_parser",
+    "main",
+]
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 """The exit codes of every subcommand (the README lists them)."""
@@ -103,7 +114,10 @@ def _check_set_names(md: ModelDescription, sets: dict[str, float], start_given: 
             raise ScenarioError(f"{given}: the FMU has no parameter {name!r}{hint}")
         if var.causality != "parameter":
             article = "an" if var.causality[0] in "aeiou" else "a"
-            raise ScenarioError(f"{given}: {name} is {article} {var.causality} of the FMU, not a parameter")
+            # The description says what a calculated parameter follows from, so what to set instead.
+            raise ScenarioError(
+                f"{given}: {name} is {article} {var.causality} of the FMU, not a parameter ({name}: {var.description})"
+            )
         outside = range_error(var, value)
         if outside:
             raise ScenarioError(f"{given}: {outside} ({name}: {var.description})")
@@ -123,8 +137,16 @@ def _check_values(scenario: Scenario, sets: dict[str, float]) -> None:
     if name in sets:
         raise ScenarioError(f"--set {name}={sets[name]:g}: the FMU refuses it: {reason}{about}")
     if name is not None and name in scenario.parameters:
-        raise ScenarioError(f"{scenario.source}: parameters.{name}: the FMU refuses it: {reason}{about}")
-    raise ScenarioError(f"{scenario.source}: the FMU refuses the scenario's parameters: {reason}{about}")
+        raise ScenarioError(f"{_where(scenario)}: parameters.{name}: the FMU refuses it: {reason}{about}")
+    raise ScenarioError(f"{_where(scenario)}: the FMU refuses the scenario's parameters: {reason}{about}")
+
+
+def _where(scenario: Scenario) -> str:
+    """The scenario as the user named it: a shipped one by its name, not by where the package is installed."""
+    source = Path(str(scenario.source))
+    if scenario.name in list_shipped() and source == shipped(scenario.name):
+        return f"the shipped scenario {scenario.name!r}"
+    return str(source)
 
 
 def _scenario(
@@ -164,6 +186,13 @@ def _scenario(
         scenario = scenario.with_overrides(**overrides)
         scenario.check_fmu()
     _check_values(scenario, parsed)
+    if not force:
+        from .tuning.stable_step import StepLimits
+
+        why = StepLimits().refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
+        if why:
+            given = f"--step {step:g}" if step is not None else f"{_where(scenario)}: step"
+            raise ScenarioError(f"{given}: {why}; or --force to run it anyway")
     return scenario
 
 
@@ -223,7 +252,7 @@ def _compare(args: argparse.Namespace) -> int:
     for rule in GENERATORS:
         rec = run_scenario(scenario, rule=rule, progress=False, fmi_version=args.fmi_version)
         v = judge(rec, scenario)
-        sat = rec.data[:, -3:].any(axis=1)
+        sat = (rec["sat1"] != 0) | (rec["sat2"] != 0) | (rec["sat3"] != 0)
         verdict = "pass" if v.passed else "fail: " + ", ".join(f.split(":", 1)[0] for f in v.failures)
         rows.append(
             f"| {rule} | {v.max_deviation_mm:.3f} | {v.max_orientation_error_mrad:.3f} | "
@@ -322,6 +351,25 @@ def _animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _report(args: argparse.Namespace) -> int:
+    from .report import regenerate, stale
+
+    path = Path(args.path)
+    text = read_text(path)
+    if args.check:
+        old = stale(text)
+        if old:
+            print(f"{path}: stale tables: {', '.join(old)} (wallmo report readme {args.path} writes them)")
+            return EXIT_FAILED
+        print(f"{path}: every generated table matches a fresh run")
+        return EXIT_OK
+    new = regenerate(text)
+    with replacing(path) as tmp:
+        tmp.write_text(new, encoding="utf-8")
+    print(f"wrote {path}" if new != text else f"{path}: unchanged")
+    return EXIT_OK
+
+
 def _demo(args: argparse.Namespace) -> int:
     argv = ["run", "lift", "--out", args.out, *(["--quiet"] if args.quiet else [])]
     return _run(build_parser().parse_args(argv))
@@ -354,7 +402,8 @@ def _add_set(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument(
         "--force", action="store_true",
-        help=f"run beyond the resource limits ({MAX_STEPS} steps, {MAX_SUBSTEPS} integrator steps per step)",
+        help=f"run what would be refused: beyond the resource limits ({MAX_STEPS} steps, {MAX_SUBSTEPS} integrator "
+        "steps per step) or at a step above the gains' largest stable step",
     )  # fmt: skip
 
 
@@ -440,6 +489,12 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--keep-runs", action="store_true", help="also write each case's per-step CSV (DIR/runs)")
     sweep.add_argument("--quiet", action="store_true", help="no progress")
     sweep.set_defaults(func=_sweep)
+
+    report = sub.add_parser("report", help="regenerate the README's result tables from fresh runs")
+    report.add_argument("what", choices=("readme",), help="readme: the tables between <!-- report: NAME --> markers")
+    report.add_argument("path", nargs="?", default="README.md", help="the Markdown file (default: README.md)")
+    report.add_argument("--check", action="store_true", help="only compare; exit 3 if a table is stale")
+    report.set_defaults(func=_report)
 
     add_margins_parser(sub)
     add_tune_parser(sub)

@@ -18,18 +18,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers import PIDGains
+from ..controllers import PAPER_P, PIDGains
 from ..kinematics import Geometry
 from .linearise import Linearizer, OperatingPoint, shared
-from .loops import (
-    PAPER_P,
-    JointLoops,
-    PlantResponse,
-    coupled_eigenvalues,
-    is_stable,
-    largest_stable_step,
-    spectral_radius,
-)
+from .loops import JointLoops, PlantResponse, coupled_eigenvalues, is_stable, largest_stable_step, spectral_radius
 from .margins import Margins
 from .parallel import PointPool
 from .progress import Progress
@@ -239,4 +231,6 @@ def grid_step_limit(
         h = largest_stable_step(op, gains, geometry, P)
         if h < best:
             best, at = h, op
+        if best == 0.0:  # unstable at every step somewhere: nothing lower to find
+            break
     return best, at

@@ -46,7 +46,7 @@ from typing import TypeVar
 import control
 import numpy as np
 
-from ..controllers import PIDGains
+from ..controllers import PAPER_P, PIDGains
 from ..kinematics import Geometry, jacobian
 from .linearise import OperatingPoint, shared
 from .margins import FreqResp, Margins, default_grid, margins, ss_freqresp
@@ -54,8 +54,6 @@ from .margins import FreqResp, Margins, default_grid, margins, ss_freqresp
 N_INF_CONTINUOUS = 1e6
 """The derivative-filter bandwidth (rad/s) used for N = inf in continuous time (C(s) must be proper)."""
 
-PAPER_P = (0.5, 0.5, 1.0)
-"""Table 5's operational-space gain diag(P) of the outer loop (as harness.scenario.PAPER_P)."""
 
 OTHERS = ("loops", "free")
 
