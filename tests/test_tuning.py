@@ -4,6 +4,7 @@ cases, the linear loop against co-simulation, the predicted stability limit, tun
 from __future__ import annotations
 
 import argparse
+import io
 import math
 from pathlib import Path
 
@@ -11,17 +12,24 @@ import control
 import numpy as np
 import pytest
 
-from harness.controllers import JointPIDs, PIDGains
+from harness.controllers import PAPER_P, JointPIDs, PIDGains
 from harness.scenario import read_gains
 from harness.tuning.analysis import SMALL_GRID, analyse
 from harness.tuning.linearise import linearise, shared
 from harness.tuning.loops import (
+    JointLoops,
+    PlantResponse,
     coupled_eigenvalues,
+    frequency_grid,
+    joint_loop,
     largest_stable_step,
+    outer_gain,
     pid_tf,
     spectral_radius,
+    zoh,
 )
-from harness.tuning.margins import margins, ss_freqresp, tf_freqresp
+from harness.tuning.margins import Margins, margins, ss_freqresp, tf_freqresp
+from harness.tuning.progress import Progress
 from harness.tuning.tune import gains_toml, tune, write_gains
 from harness.tuning.validate import (
     cosim_velocity_loops,
@@ -256,3 +264,225 @@ def test_lift_1ms_shipped_scenario() -> None:
     assert rec["s"][-1] == pytest.approx(0.3, abs=1e-4)
     assert np.abs(rec["qd1"][-50:]).max() < 0.01
     assert rec.deviation.max() < DEV_1MS
+
+
+# -- speed: the loops from the plant's response, the worker pool, progress ----------------------------------------
+def _shipped_1ms() -> PIDGains:
+    from harness.scenario import shipped
+
+    return read_gains(shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml")
+
+
+def test_zoh_is_the_block_exponential() -> None:
+    """loops.zoh is python-control's c2d, and that is bit for bit the exponential of [[A, B], [0, 0]] h this module
+    took before (scipy's expm of the same matrix), at grid points and steps from 5e-5 to 0.05 s."""
+    from scipy.linalg import expm
+
+    for op in SMALL_GRID.points()[::3]:
+        for h in (5e-5, 1e-3, 0.05):
+            M = np.zeros((9, 9))
+            M[:6, :6], M[:6, 6:] = op.A, op.B
+            E = expm(M * h)
+            Ad, Bd = zoh(op.A, op.B, h)
+            assert np.array_equal(Ad, E[:6, :6]) and np.array_equal(Bd, E[:6, 6:])
+
+
+@pytest.mark.parametrize("h", [None, 1e-3, 5e-5], ids=["continuous", "1ms", "5e-5"])
+def test_joint_loops_match_state_space(h: float | None) -> None:
+    """JointLoops (the plant's modal response and the PIDs', combined in closed form) is the state-space L_j of
+    joint_loop: to 1e-8 above 1 rad/s (below, both lose digits to cancellation near z = 1 / s = 0), and the margins
+    to 1e-9 with the other joints held (1e-7 free: their crossovers lie at 0.01-0.03 rad/s, where an
+    extended-precision evaluation puts JointLoops the closer of the two, docs/tuning.md)."""
+    geometry = shared().geometry
+    gains = _shipped_1ms() if h != 5e-5 else PIDGains()
+    w = frequency_grid(h)
+    high = w >= 1.0
+    for op in SMALL_GRID.points()[::2]:
+        for others in ("loops", "free"):
+            loops = JointLoops(PlantResponse.of(op, h, geometry, PAPER_P), gains, h, others)
+            for j in (1, 2, 3):
+                ref = joint_loop(op, gains, j, h, others)
+                a, b = ref.freqresp(w[high]), loops.response(j, w[high])
+                assert np.max(np.abs(a - b) / np.abs(a)) < 1e-8
+                ma, mb = margins(ref.freqresp, dt=h), loops.margins(j)
+                rtol = 1e-9 if others == "loops" else 1e-7
+                for name in ("pm", "gm", "gm_low", "dm", "ms", "wgc", "wpc"):
+                    x, y = getattr(ma, name), getattr(mb, name)
+                    assert x == pytest.approx(y, rel=rtol, abs=1e-300) or (math.isnan(x) and math.isnan(y)), name
+
+
+def test_python_control_builds_the_same_loop() -> None:
+    """L_j built by python-control (c2d of the plant with the outputs (dq, dqd), the PIDs as pid_tf, the outer loop
+    as a static gain, feedback of the other two joints) equals JointLoops' L_j to 1e-11, continuous and at 1 ms.
+    The tuner keeps the closed form: python-control's interconnection is a new state-space model per candidate."""
+    geometry = shared().geometry
+    g = _shipped_1ms()
+    op = linearise(WORST_Q, payload=0.0)
+    K = outer_gain(geometry, op.q)
+    w = np.logspace(0.0, math.log10(3000.0), 60)
+    for h in (None, 1e-3):
+        plant = control.ss(op.A, op.B, np.eye(6), np.zeros((6, 3)))
+        plant = plant if h is None else control.c2d(plant, h, "zoh")
+        pids = control.append(*(control.ss(pid_tf(g, j, h)) for j in (1, 2, 3)))
+        loop_matrix = pids * control.ss([], [], [], np.hstack([K, np.eye(3)])) * plant  # tau -> -u
+        loops = JointLoops(PlantResponse.of(op, h, geometry, PAPER_P), g, h)
+        x = 1j * w if h is None else np.exp(1j * w * h)
+        for j in (1, 2, 3):
+            others = np.ones(3)
+            others[j - 1] = 0.0
+            closed = control.feedback(loop_matrix, control.ss([], [], [], np.diag(others)), sign=-1)
+            theirs = closed(x)[j - 1, j - 1]
+            assert np.max(np.abs(theirs - loops.response(j, w)) / np.abs(theirs)) < 1e-11
+
+
+def test_python_control_margins_against_ours() -> None:
+    """python-control's stability_margins against margins.py on a real loop: joint 1 at the grid's lightest point
+    (0 kg, arm folded) with the shipped 1 ms gains, continuous and sampled at 1 ms.  Where both answer they agree;
+    margins.py stays for what python-control gets wrong or lacks (docs/tuning.md):
+
+    * continuous: the phase margin to 1e-9 and python-control's one gain margin is our *lower* one (this loop is
+      conditionally stable: gravity makes the plant unstable); it has no upper/lower split (ours: GM inf, lower GM
+      -60.1 dB);
+    * sampled, default method (polynomial, as for any discrete tf): five gain crossovers where |L| is not 1 and a
+      'gain margin' at w = 0: the known inaccuracy of the polynomial method for discrete loops;
+    * sampled, method='frd' on our exact response: the phase margin to 1e-7 (it interpolates) and the lower gain
+      margin, but not the upper one, 3.40 (10.6 dB), at the Nyquist frequency, where the grid ends: the one that
+      caps kp_1;
+    * no delay margin (ours: 6.69 steps)."""
+    from harness.tuning.analysis import point_margins
+
+    geometry = shared().geometry
+    g = _shipped_1ms()
+    op = linearise(WORST_Q, payload=0.0)
+    rows = []
+    for h in (None, 1e-3):
+        _, (m,) = point_margins(op, g, geometry, h, joints=(1,))
+        system = joint_loop(op, g, 1, h).system()
+        gm, pm, _, wpc, wgc, _ = control.stability_margins(system, returnall=True)
+        w = frequency_grid(h)
+        L = JointLoops(PlantResponse.of(op, h, geometry, PAPER_P), g, h).freqresp(1)
+        frd = control.frd(L(w), w, dt=0 if h is None else h)
+        gm_f, pm_f, _, wpc_f, wgc_f, _ = control.stability_margins(frd, returnall=True, method="frd")
+        rows.append(f"h = {h}: ours PM {m.pm:.10f} deg at {m.wgc:.6f} rad/s, GM {m.gm:.6g}, lower GM {m.gm_low:.10g}, "
+                    f"DM {m.dm_steps:.3f} steps; python-control default PM {list(pm)} at {list(wgc)}, GM {list(gm)} "
+                    f"at {list(wpc)}; frd PM {list(pm_f)} at {list(wgc_f)}, GM {list(gm_f)} at {list(wpc_f)}")
+        assert len(pm_f) == 1 and pm_f[0] == pytest.approx(m.pm, rel=1e-7)
+        assert len(gm_f) == 1 and gm_f[0] == pytest.approx(m.gm_low, rel=1e-7)  # the lower one only
+        if h is None:
+            assert len(pm) == 1 and pm[0] == pytest.approx(m.pm, rel=1e-9) and wgc[0] == pytest.approx(m.wgc, rel=1e-9)
+            assert len(gm) == 1 and gm[0] == pytest.approx(m.gm_low, rel=1e-9) and math.isinf(m.gm)
+        else:
+            assert m.gm_db == pytest.approx(10.63, abs=0.01) and m.wpc == pytest.approx(math.pi / h)
+            assert not any(x == pytest.approx(m.gm, rel=1e-3) for x in gm_f)  # frd misses the Nyquist crossing
+            assert len(wgc) > 1 and max(abs(abs(L(np.array([x]))[0]) - 1.0) for x in wgc) > 0.1  # spurious
+            assert m.dm_steps == pytest.approx(6.69, abs=0.01)
+    print("\n".join(rows))
+
+
+def _same_margins(a: Margins | None, b: Margins | None) -> bool:
+    if a is None or b is None:
+        return a is b
+    return all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in
+               zip((a.gm, a.pm, a.dm, a.ms, a.wgc, a.wpc, a.gm_low), (b.gm, b.pm, b.dm, b.ms, b.wgc, b.wpc, b.gm_low),
+                   strict=True)) and (a.dt, a.stable) == (b.dt, b.stable)
+
+
+def test_pool_gives_the_serial_results() -> None:
+    """analyse and tune on the small grid in two worker processes give the serial results bit for bit."""
+    from harness.tuning.parallel import PointPool
+
+    points = SMALL_GRID.points()
+    g = _shipped_1ms()
+    serial = analyse(g, 1e-3, points)
+    serial_tune = tune(1e-3, points)
+    with PointPool(points, 2) as pool:
+        assert pool.workers == 2
+        parallel = analyse(g, 1e-3, points, pool=pool)
+        parallel_tune = tune(1e-3, points, pool=pool)
+    assert parallel_tune == serial_tune
+    for a, b in ((serial, parallel),):
+        assert (a.n_points, a.n_unstable, a.worst_radius, a.h_max) == (b.n_points, b.n_unstable, b.worst_radius,
+                                                                       b.h_max)
+        assert a.worst_radius_at is b.worst_radius_at and a.h_max_at is b.h_max_at
+        for wa, wb in zip(a.continuous + a.sampled, b.continuous + b.sampled, strict=True):
+            for key in ("pm", "gm", "ms", "dm"):
+                assert _same_margins(getattr(wa, key), getattr(wb, key)), key
+                assert wa.at[key] is wb.at[key]
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_lines() -> None:
+    """A log gets a line at most every 2 s (the first at once), with the points of the pass, the time since the
+    start and an upper estimate of the time left in the stage, which a pass stopped early lowers; a terminal gets
+    the line rewritten in place; no stream, nothing."""
+    clock, log = _Clock(), io.StringIO()
+    p = Progress("tune", 4, log, clock=clock)
+    p.stage("integral gains", 100)
+    p.check("joint 1", 50)
+    clock.t = 1.0
+    p.advance(10)  # within 2 s of the last line: not written
+    clock.t = 2.5
+    p.advance(10)
+    p.skip(30)
+    clock.t = 5.0
+    p.advance(10)
+    p.close()
+    assert log.getvalue().splitlines() == [
+        "tune: stage 1/4 (integral gains): 0/100 points, 0 s elapsed",
+        "tune: stage 1/4 (integral gains, joint 1): 20/50 points, 2 s elapsed, ~10 s to go",  # 80 left at 1/8 s
+        "tune: stage 1/4 (integral gains, joint 1): 30/50 points, 5 s elapsed, ~7 s to go",  # 40 left at 1/6 s
+        "tune: done in 5 s",
+    ]
+    clock, tty = _Clock(), _Terminal()
+    p = Progress("margins", 2, tty, clock=clock)
+    p.stage("linearising the grid", 16)
+    clock.t = 0.5
+    p.advance(16)
+    p.close()
+    first = "margins: stage 1/2 (linearising the grid): 0/16 points, 0 s elapsed"
+    second = "margins: stage 1/2 (linearising the grid): 16/16 points, 0 s elapsed, ~0 s to go"
+    # Each line padded to the one before, so that nothing of a longer one stays on the screen.
+    assert tty.getvalue() == "\r" + first + "\r" + second + "\r" + "margins: done in 0 s".ljust(len(second)) + "\n"
+    silent = Progress("tune", 4, None)
+    silent.stage("x", 1)
+    silent.advance()
+    silent.close()
+
+
+@pytest.mark.parametrize("quiet", [False, True], ids=["progress", "quiet"])
+def test_margins_command_reports_progress(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          monkeypatch: pytest.MonkeyPatch, quiet: bool) -> None:
+    """`wallmo margins` reports its stages on stderr (plain lines: stderr is not a terminal here; every update, with
+    the 2 s between lines set to 0); --quiet: none.  The report on stdout is the same either way."""
+    from harness.tuning import progress
+    from harness.tuning.cli import add_margins_parser
+
+    monkeypatch.setattr(progress, "LOG_INTERVAL", 0.0)
+
+    parser = argparse.ArgumentParser()
+    add_margins_parser(parser.add_subparsers())
+    argv = ["margins", "--grid", "small", "--out", str(tmp_path), "--workers", "1", *(["--quiet"] if quiet else [])]
+    args = parser.parse_args(argv)
+    args.func(args)
+    out, err = capsys.readouterr()
+    assert "| 1 | sampled" in out
+    if quiet:
+        assert err == ""
+    else:
+        lines = err.splitlines()
+        assert lines[0] == "margins: stage 1/2 (linearising the grid): 0/16 points, 0 s elapsed"
+        assert "margins: stage 2/2 (margins over the grid, continuous and sampled): 10/10 points" in err
+        assert any(line.startswith("margins: stage 2/2 (margins over the grid, largest stable step)") for line in lines)
+        assert lines[-1].startswith("margins: done in ")
