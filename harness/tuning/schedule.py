@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -268,7 +269,8 @@ def tune_command(args: argparse.Namespace) -> int:
     from .cli import grid
 
     payloads = grid(args.grid).payloads
-    schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=payloads, workers=args.workers)
+    workers = args.workers or os.cpu_count() or 1
+    schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=payloads, workers=workers)
     failed = [r for r in results if not r.verified]
     between = [q for seed in REPAIR_SEEDS for q in random_configurations(schedule, args.between, seed)]
     schedule, made = repair(schedule, args.step, between, args.pm + REPAIR_ROOM[0], args.gm + REPAIR_ROOM[1],
