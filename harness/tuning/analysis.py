@@ -197,7 +197,7 @@ def analyse(
     if step_limit:
         if progress:
             progress.check("largest stable step", len(points))
-        # One task: the search keeps a running minimum from point to point (grid_step_limit), a few ms a point.
+        # One task: the search keeps a running minimum from point to point (grid_step_limit); ~1 s on the full grid.
         h_max, at = pool.call(_step_limit, idx, (gains, geometry, tuple(P)))
         out.h_max, out.h_max_at = h_max, None if at is None else points[at]
         if progress:
