@@ -191,7 +191,8 @@ def _scenario(
 
         why = StepLimits().refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
         if why:
-            given = f"--step {step:g}" if step is not None else f"{_where(scenario)}: step"
+            given = (f"--step {step:g}" if step is not None else f"--gains {gains}" if gains is not None
+                     else f"{_where(scenario)}: step")  # fmt: skip
             raise ScenarioError(f"{given}: {why}; or --force to run it anyway")
     return scenario
 
