@@ -16,6 +16,10 @@ margins are known in closed form is reproduced to ~1e-12 (tests/test_tuning.py):
   discrete loop also in steps, DM / h);
 * sensitivity peak Ms = max |1 / (1 + L)| over the grid, refined by a bounded scalar search.
 
+python-control's ``stability_margins`` agrees where it answers (tests/test_tuning.py), but its polynomial method
+is wrong on these discrete loops, its ``frd`` method misses a phase crossover at the Nyquist frequency (the upper
+gain margin of the light end), and it has neither the lower/upper split nor a delay margin (docs/tuning.md).
+
 A discrete loop is evaluated at z = exp(j w h) for 0 < w < pi / h (the Nyquist frequency).  The margins only
 mean robustness if the nominal closed loop is stable, which :class:`Margins` records separately (``stable``,
 from the closed-loop eigenvalues, see :mod:`harness.tuning.loops`).

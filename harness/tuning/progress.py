@@ -78,12 +78,12 @@ class Progress:
         """The current progress line."""
         now = self._clock()
         what = self._title + (f", {self._note}" if self._note else "")
-        text = (f"{self.command}: stage {self._stage}/{self.stages} ({what}): {self._done}/{self._points} points, "
-                f"{_seconds(now - self._start)} elapsed")
+        parts = [f"{self._done}/{self._points} points"] if self._points else []  # none before a stage's first pass
+        parts.append(f"{_seconds(now - self._start)} elapsed")
         if self._work is not None and self._stage_done > 0:
             left = max(0, self._work - self._stage_done - self._skipped)
-            text += f", ~{_seconds(left * (now - self._stage_start) / self._stage_done)} to go"
-        return text
+            parts.append(f"~{_seconds(left * (now - self._stage_start) / self._stage_done)} to go")
+        return f"{self.command}: stage {self._stage}/{self.stages} ({what}): " + ", ".join(parts)
 
     def _show(self, force: bool = False) -> None:
         if self.stream is None:
