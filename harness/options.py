@@ -49,5 +49,4 @@ def between(lo: float, hi: float, unit: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"must be above {lo:g}{below} {unit}, got {text!r}")
         return value
 
-    parse.__name__ = f"number in ({lo:g}, {hi:g}) {unit}"
     return parse
