@@ -14,6 +14,7 @@ from fmpy.model_description import ModelDescription
 
 from .files import Interrupted, absolute, read_text, replacing
 from .generators import GENERATORS
+from .master import ORDERINGS
 from .options import positive, positive_int
 from .plant import FMI_VERSIONS, FMUCallError, fmu_path, refused_parameter
 from .scenario import (
@@ -61,6 +62,8 @@ def _version() -> str:
 
 
 def _fmu_export(args: argparse.Namespace) -> int:
+    if args.controller is not None:
+        return _interop_export(args, "fmu export --controller", ".fmu")
     source = fmu_path(args.fmi_version)
     dest = Path(args.path)
     if args.path.endswith(("/", "\\")) or dest.is_dir():
@@ -75,6 +78,26 @@ def _fmu_export(args: argparse.Namespace) -> int:
         raise ScenarioError(f"fmu export {args.path}: that is the installed FMU itself; choose another path")
     with replacing(dest) as tmp:
         shutil.copyfile(source, tmp)
+    print(f"wrote {dest}")
+    return EXIT_OK
+
+
+def _interop_export(args: argparse.Namespace, command: str, suffix: str) -> int:
+    """The controller FMU (``fmu export --controller``) or the SSP package (``ssp export``) of a scenario."""
+    if not args.path.endswith(suffix):
+        raise ScenarioError(f"{command} {args.path}: give a file name ending in {suffix}")
+    dest = Path(args.path)
+    if not dest.parent.is_dir():
+        raise ScenarioError(f"{command} {args.path}: no such folder {dest.parent}")
+    scenario = _scenario(args.controller if suffix == ".fmu" else args.scenario)
+    if suffix == ".fmu":
+        from .interop.fmu import export_controller
+
+        export_controller(scenario, dest)
+    else:
+        from .interop.ssp import export_ssp
+
+        export_ssp(scenario, dest)
     print(f"wrote {dest}")
     return EXIT_OK
 
@@ -218,10 +241,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f"wallmo: warning: {scenario.name}: the joystick stays at 0 for the whole run ({scenario.duration:g} s), "
               "so the path does not move; is the profile's time within the run?", file=sys.stderr)  # fmt: skip
     rec = run_scenario(
-        scenario, rule=rule, progress=not args.quiet, realtime=args.realtime, fmi_version=args.fmi_version
+        scenario, rule=rule, progress=not args.quiet, realtime=args.realtime, fmi_version=args.fmi_version,
+        ordering=args.ordering,
     )
     verdict = judge(rec, scenario)
-    stem = _stem(scenario, rule, args.fmi_version)
+    stem = _stem(scenario, rule, args.fmi_version) + ("" if args.ordering == ORDERINGS[0] else f"_{args.ordering}")
     kept: list[Path] = []
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -420,8 +444,18 @@ def build_parser() -> argparse.ArgumentParser:
     fmu = sub.add_parser("fmu", help="the arm FMU").add_subparsers(dest="fmu_command", required=True)
     export = fmu.add_parser("export", help="write WallMo.fmu (or WallMo3.fmu) for other FMI tools")
     _add_fmi_version(export, "which FMU: 2 for WallMo.fmu (default), 3 for WallMo3.fmu")
-    export.add_argument("path", help="file (.fmu) or existing folder to write to")
+    export.add_argument("--controller", metavar="SCENARIO", help="write the scenario's controller as an FMI 2.0 "
+                        "Co-Simulation FMU instead (built with pythonfmu; its host needs Python with wallmo)")
+    export.add_argument("path", help="file (.fmu) or existing folder to write to (--controller: a .fmu file)")
     export.set_defaults(func=_fmu_export)
+
+    ssp = sub.add_parser("ssp", help="the closed loop as an SSP package").add_subparsers(
+        dest="ssp_command", required=True)
+    ssp_export = ssp.add_parser("export", help="write an SSP 1.0 file: the plant FMU, the scenario's controller "
+                                "FMU, their connections, parameters and step")  # fmt: skip
+    ssp_export.add_argument("scenario", help="a scenario TOML file or a shipped one")
+    ssp_export.add_argument("path", help="the .ssp file to write")
+    ssp_export.set_defaults(func=lambda args: _interop_export(args, "ssp export", ".ssp"))
 
     run = sub.add_parser(
         "run", help="co-simulate a scenario: verdict, CSV and plot",
@@ -441,6 +475,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="record every N-th step in the CSV (default 1: every step; the end state is always there)")
     run.add_argument("--animate", action="store_true", help="also write an animation of the arm (GIF)")
     run.add_argument("--realtime", action="store_true", help="pace the run at wall-clock speed")
+    run.add_argument("--ordering", choices=ORDERINGS, default=ORDERINGS[0],
+                     help="controller and plant in a step: gauss-seidel (default: the plant gets the command of its "
+                     "outputs at t_k) or jacobi (both step in parallel, the command one step late, as libcosim runs "
+                     "an SSP of the loop)")  # fmt: skip
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_run)
 

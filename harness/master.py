@@ -254,12 +254,18 @@ def simulate(
     progress: bool = False,
     realtime: bool = False,
     on_step: Callable[[int], None] | None = None,
+    ordering: str = "gauss-seidel",
 ) -> Recording:
     """Co-simulate ``len(alpha)`` steps of size h from the plant's current state (at rest) with the joystick
     sampled at each step (``modes`` as indices into MODES, ``alpha`` in [-1, 1]).
 
     ``on_step(k)`` is called after step k with the plant's ``time``, ``real`` and ``flags`` brought up to date;
     without it (and without progress or realtime) the loop leaves them alone until the end of the run.
+
+    ``ordering`` (:data:`ORDERINGS`) is the order of controller and plant within a step: "gauss-seidel" (the
+    master's) hands the plant the command computed from its outputs at t_k; "jacobi" steps both from the values of
+    the last exchange, so the plant holds the command of step k-1 over step k (the holding effort over step 0), as
+    a master that steps the controller FMU and the plant FMU in parallel does (libcosim; :func:`one_step_late`).
 
     The loop is the hot path of the co-simulation, written for speed with the same arithmetic as the plain
     version (tests/test_master.py checks the Recording bit for bit against one):
@@ -304,6 +310,8 @@ def simulate(
     tau_cmd = plant.tau_cmd
     c_time, c_h = fmi2Real(), fmi2Real(h)
     pid_update = pid.update
+    if ordering != "gauss-seidel":
+        pid_update, pid_step = _reordered(ordering, u0, pid_update, pid_step)
     path_range = control.path_range
 
     bar = Progress(n, progress)
@@ -379,6 +387,35 @@ def simulate(
     bar.update(n)
     data, end = _assemble(n, t0, h, alphas, runs, trace, outs, flg)
     return Recording(data, segments, end)
+
+
+Triple = tuple[float, float, float]
+
+ORDERINGS = ("gauss-seidel", "jacobi")
+"""The orders of controller and plant within a step that :func:`simulate` offers."""
+
+
+def one_step_late(update: Callable[..., Triple], u0: Triple) -> Callable[..., Triple]:
+    """``update`` (a PID step) whose result reaches the plant one step later: each call returns the command of the
+    call before, the first ``u0``.  The PIDs themselves run as before; only the plant sees their command late."""
+    held = [u0]
+
+    def late(*args: float) -> Triple:
+        u = held[0]
+        held[0] = update(*args)
+        return u
+
+    return late
+
+
+def _reordered(
+    ordering: str, u0: Triple, pid_update: Callable[..., Triple], pid_step: Callable[..., Triple] | None
+) -> tuple[Callable[..., Triple], Callable[..., Triple] | None]:
+    """The PID calls of :func:`simulate`'s loop for an ``ordering`` other than its own (ValueError for an unknown
+    one), so that the loop itself does not branch on it."""
+    if ordering != "jacobi":
+        raise ValueError(f"ordering {ordering!r}: choose one of {', '.join(ORDERINGS)}")
+    return one_step_late(pid_update, u0), None if pid_step is None else one_step_late(pid_step, u0)
 
 
 if (Q, QD, TAU, POSE) != (0, 3, 6, 12):  # simulate's loop indexes the outputs with these offsets written out
@@ -467,13 +504,16 @@ def run_scenario(
     realtime: bool = False,
     fmi_version: int = 2,
     plant: Plant | None = None,
+    ordering: str = "gauss-seidel",
 ) -> Recording:
     """Co-simulate a scenario from rest (``rule`` overrides its generator) on the FMU of ``fmi_version``
     (2: WallMo.fmu, 3: WallMo3.fmu; :func:`harness.plant.fmu_path`), or on ``plant``, an open instance that is
-    reset for the run (:meth:`Plant.reset`) and left open."""
+    reset for the run (:meth:`Plant.reset`) and left open; ``ordering`` as in :func:`simulate`."""
     parameters, control, modes, alpha = scenario_inputs(scenario, rule)
     if plant is not None:
         plant.reset(parameters)
-        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)
+        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime,
+                        ordering=ordering)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
-        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)
+        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime,
+                        ordering=ordering)
