@@ -14,6 +14,7 @@ the Python of the process that loads it (see the README, "The closed loop in oth
 from __future__ import annotations
 
 import shutil
+import sys
 import tempfile
 import tomllib
 from pathlib import Path
@@ -83,9 +84,16 @@ def export_controller(scenario: Scenario, dest: Path) -> Path:
         if copy != scenario:
             raise ScenarioError(f"{scenario.source}: the self-contained copy of the scenario reads differently")
         build = Path(tmp) / "build"
-        built = builder.build_FMU(
-            _SCRIPT, dest=build, project_files=[folder], canHandleVariableCommunicationStepSize=False
-        )
+        path, imported = list(sys.path), _SCRIPT.stem in sys.modules
+        try:
+            built = builder.build_FMU(
+                _SCRIPT, dest=build, project_files=[folder], canHandleVariableCommunicationStepSize=False
+            )
+        finally:
+            # pythonfmu leaves the model's folder on sys.path and its module imported under a top-level name.
+            sys.path[:] = path
+            if not imported:
+                sys.modules.pop(_SCRIPT.stem, None)
         with replacing(dest) as out:
             shutil.copyfile(built, out)
     return dest
