@@ -316,3 +316,17 @@ def test_lift_ssp_in_libcosim(lift_ssp: Path) -> None:
     master = joints(run_scenario(scenario))[1:]
     assert np.abs(got - jacobi).max() < 1e-9
     assert np.abs(got - master).max() > 1e-6
+
+
+def test_run_with_jacobi_ordering_writes_its_own_files(tmp_path: Path) -> None:
+    """``wallmo run --ordering jacobi`` is ``ordering="jacobi"``, in files of its own beside the master's."""
+    from harness.master import read_csv
+
+    argv = ["run", "lift", "--duration", "0.05", "--out", str(tmp_path), "--quiet"]
+    # 0.05 s ends mid-lift: both runs fail their verdict (still moving), exit 3, and write their files.
+    assert wallmo([*argv, "--ordering", "jacobi"]) == 3
+    assert wallmo(argv) == 3
+    columns = read_csv(tmp_path / "lift_adaptive_fmi2_jacobi.csv")
+    got = np.column_stack([columns["q1"], columns["q2"], columns["q3"]])
+    np.testing.assert_array_equal(got, joints(run_scenario(lift(0.05), ordering="jacobi")))
+    assert (tmp_path / "lift_adaptive_fmi2.csv").is_file()

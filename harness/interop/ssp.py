@@ -4,7 +4,8 @@ The package (a zip) holds ``SystemStructure.ssd`` and, under ``resources/``, the
 harness runs) and the scenario's controller FMU (:mod:`harness.interop.fmu`).  The system has two components,
 ``plant`` and ``controller``; every plant output the controller reads is connected to the controller input of
 the same name (q, qd, applied tau, holding effort, pose, saturation flags), the controller's ``tau_cmd[i]`` to the
-plant's.  The parameter bindings are inline parameter sets: the plant's are the FMU parameters the master sets
+plant's.  The parameter bindings are inline parameter sets, both named after the scenario (a tool that applies a set by
+name, as ecos does, applies both with one name): the plant's are the FMU parameters the master sets
 for the scenario (:func:`harness.master.scenario_inputs`: its ``[parameters]``, the start, ``h_int``), the
 controller's its settings (:func:`harness.interop.controller.tunable_parameters`).  The DefaultExperiment runs
 the scenario's duration; the step is given as the OSP annotation libcosim reads (``osp:FixedStepAlgorithm
@@ -93,7 +94,7 @@ def system_structure(scenario: Scenario, plant_source: str, controller_source: s
         _connector(connectors, name, "output", "Boolean")
     for name in plant_parameters:
         _connector(connectors, name, "parameter", "Real")
-    _parameter_set(plant, f"{scenario.name}_plant", dict(plant_parameters))
+    _parameter_set(plant, scenario.name, dict(plant_parameters))
 
     ctrl = _sub(elements, "ssd:Component", name=CONTROLLER, source=controller_source,
                 type="application/x-fmu-sharedlibrary")  # fmt: skip
@@ -106,7 +107,7 @@ def system_structure(scenario: Scenario, plant_source: str, controller_source: s
         _connector(connectors, name, "output", "Real")
     for name, value in settings.items():
         _connector(connectors, name, "parameter", "String" if isinstance(value, str) else "Real")
-    _parameter_set(ctrl, f"{scenario.name}_controller", settings)
+    _parameter_set(ctrl, scenario.name, settings)
 
     connections = _sub(system, "ssd:Connections")
     for name in (*REAL_OUTPUTS, *FLAG_INPUTS):
