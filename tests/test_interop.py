@@ -330,3 +330,18 @@ def test_run_with_jacobi_ordering_writes_its_own_files(tmp_path: Path) -> None:
     got = np.column_stack([columns["q1"], columns["q2"], columns["q3"]])
     np.testing.assert_array_equal(got, joints(run_scenario(lift(0.05), ordering="jacobi")))
     assert (tmp_path / "lift_adaptive_fmi2.csv").is_file()
+
+
+@needs_pythonfmu
+@needs_libcosim
+def test_the_example_script_prints_the_comparison(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """docs/examples/closed_loop_in_libcosim.py, which gives the README its figures, as a user runs it."""
+    spec = importlib.util.spec_from_file_location(
+        "closed_loop_in_libcosim", Path(__file__).parent.parent / "docs" / "examples" / "closed_loop_in_libcosim.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    found = module.main(["--duration", "0.05", "--out", str(tmp_path)])
+    assert found["jacobi"].max() < 1e-9 < found["gauss-seidel"].min()
+    assert capsys.readouterr().out.count("libcosim against the master with --ordering") == 2
