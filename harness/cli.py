@@ -63,6 +63,9 @@ def _version() -> str:
 
 def _fmu_export(args: argparse.Namespace) -> int:
     if args.controller is not None:
+        if args.fmi_version != 2:
+            raise ScenarioError(f"fmu export --controller: --fmi-version {args.fmi_version}: the controller FMU is FMI "
+                                "2.0 (pythonfmu writes no other)")  # fmt: skip
         return _interop_export(args, "fmu export --controller", ".fmu")
     source = fmu_path(args.fmi_version)
     dest = Path(args.path)

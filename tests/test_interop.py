@@ -68,14 +68,15 @@ def chain_run(scenario: Scenario, late: bool = False) -> np.ndarray:
     return np.array(out)
 
 
-@pytest.mark.parametrize(
-    "scenario",
-    [lift(), Scenario.loads(SWITCHING), Scenario.load(shipped("lift_1ms")).with_overrides(duration=0.3)],
-    ids=["lift", "mode switch", "gain schedule"],
-)
-def test_the_chain_as_a_block_is_the_master_bit_for_bit(scenario: Scenario) -> None:
+@pytest.mark.parametrize("case", ["lift", "mode switch", "gain schedule"])
+def test_the_chain_as_a_block_is_the_master_bit_for_bit(case: str) -> None:
     """Stepped in the master's order, ControllerChain (the FMU's doStep) is simulate's run exactly: same classes,
     same arithmetic, a new primitive at a mode switch, a gain schedule's PIDs."""
+    scenario = {
+        "lift": lift,
+        "mode switch": lambda: Scenario.loads(SWITCHING),
+        "gain schedule": lambda: Scenario.load(shipped("lift_1ms")).with_overrides(duration=0.3),
+    }[case]()
     np.testing.assert_array_equal(chain_run(scenario), joints(run_scenario(scenario)))
 
 
@@ -241,6 +242,8 @@ def test_controller_fmu_refuses_another_step_and_bad_settings(controller_fmu: Pa
 def test_cli_export_refusals(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["fmu", "export", "--controller", "lift", str(tmp_path / "c.zip")]) == 1
     assert "give a file name ending in .fmu" in capsys.readouterr().err
+    assert wallmo(["fmu", "export", "--controller", "lift", "--fmi-version", "3", str(tmp_path / "c.fmu")]) == 1
+    assert "the controller FMU is FMI 2.0" in capsys.readouterr().err
     assert wallmo(["ssp", "export", "nonesuch", str(tmp_path / "x.ssp")]) == 1
     assert "nonesuch: no such file or shipped scenario" in capsys.readouterr().err
     assert wallmo(["ssp", "export", "lift", str(tmp_path / "missing" / "x.ssp")]) == 1
