@@ -265,7 +265,8 @@ def simulate(
     ``ordering`` (:data:`ORDERINGS`) is the order of controller and plant within a step: "gauss-seidel" (the
     master's) hands the plant the command computed from its outputs at t_k; "jacobi" steps both from the values of
     the last exchange, so the plant holds the command of step k-1 over step k (the holding effort over step 0), as
-    a master that steps the controller FMU and the plant FMU in parallel does (libcosim; :func:`one_step_late`).
+    a master that steps the controller FMU and the plant FMU in parallel does (libcosim; :func:`one_step_late`);
+    the Recording's tau_cmd is then the command the plant held.
 
     The loop is the hot path of the co-simulation, written for speed with the same arithmetic as the plain
     version (tests/test_master.py checks the Recording bit for bit against one):
