@@ -1,7 +1,8 @@
 /* The thin FMI 3.0 layer over model.c, beside the FMI 2.0 one (fmi2.c): the state machines of FMI 3.0
  * (Model Exchange and Co-Simulation, no Event Mode in Co-Simulation), argument checks, logging through the
  * importer's logMessage, FMU state (de)serialisation, directional and adjoint derivatives.  Variables come from
- * the one table (variables.h) with the rows BASE[1..n] made FMI 3.0 arrays (variables3.c).  Every rejected call
+ * the one table (variables.h) with the rows BASE[1..n] made FMI 3.0 arrays (variables3.c), or, built with
+ * -DWM3_ARRAYS=0 (WallMo3s), every row a scalar of its FMI 2.0 name; the layout is all that differs.  Every rejected call
  * returns fmi3Error with a logged message and puts the instance into the error state, from which only
  * fmi3SetFMUState, fmi3Reset, fmi3FreeInstance and the getters (for diagnosis) lead on; nothing here aborts.
  * What FMI 2.0 does alike is the instance core, instance.c: this file has the FMI 3.0 signatures, argument
@@ -225,7 +226,7 @@ static Instance *instantiate(int type, const char *function, fmi3String instance
     if (!wmi_has_visible_character(instanceName))
         REJECT("%s: instanceName must be non-empty, with a character that is not white space", function);
     char token[WM_GUID_SIZE];
-    wm_guid(token);
+    wm3_token(WM3_ARRAYS, token);
     if (!instantiationToken || strcmp(instantiationToken, token) != 0)
         REJECT("%s: instantiationToken '%s' does not match this FMU's '%s'",
                function, instantiationToken ? instantiationToken : "(null)", token);
@@ -260,7 +261,7 @@ static Instance *instantiate(int type, const char *function, fmi3String instance
     instance->log.logger = logger;
     instance->log.env = env;
     wmi_init(&instance->core, &fmi3_layer, &instance->log, name, type, loggingOn);
-    wm3_layout(&instance->layout);
+    wm3_layout(&instance->layout, WM3_ARRAYS);
     return instance;
 }
 
@@ -400,8 +401,8 @@ static bool count_values(WmInstance *c, const char *function, const fmi3ValueRef
     size_t n = 0;
     for (size_t i = 0; i < nvr; i++) {
         unsigned first = 0, count = 0;
-        if (allow_event_indicators && vr[i] == WM3_VR_EVENT_INDICATORS) {
-            n += WM_NZ;
+        if (allow_event_indicators && wm3_event_indicators_of(layout_of(c), vr[i], &first, &count)) {
+            n += count;
             continue;
         }
         if (!resolve(c, function, vr[i], real, &first, &count)) return false;
@@ -426,12 +427,14 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     wmi_refresh(c);
     size_t j = 0;
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == WM3_VR_EVENT_INDICATORS) {
-            wm_event_indicators(&c->model, values + j);
-            j += WM_NZ;
+        unsigned first = 0, count = 0;
+        if (wm3_event_indicators_of(layout_of(c), vr[i], &first, &count)) {
+            double z[WM_NZ];
+            wm_event_indicators(&c->model, z);
+            memcpy(values + j, z + first, count * sizeof z[0]);
+            j += count;
             continue;
         }
-        unsigned first = 0, count = 0;
         resolve(c, "fmi3GetFloat64", vr[i], true, &first, &count);
         for (unsigned k = 0; k < count; k++) values[j++] = *wmi_real_ptr(&c->model, first + k);
     }

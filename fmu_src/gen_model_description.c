@@ -1,7 +1,8 @@
 /* Writes the FMI 2.0 modelDescription.xml from the variables table (variables.h): the build runs it, so the
  * XML can never disagree with the code.  Usage: gen_model_description OUTPUT.xml
  * With --fmi3 it writes the FMI 3.0 model description of WallMo3 (arrays from variables3.c) and the FMI 3.0
- * sources/buildDescription.xml:  gen_model_description --fmi3 modelDescription.xml buildDescription.xml */
+ * sources/buildDescription.xml:  gen_model_description --fmi3 modelDescription.xml buildDescription.xml
+ * With --fmi3-scalar the same for WallMo3s, the FMI 3.0 FMU without arrays (every row a scalar, FMI 2.0 names). */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -261,9 +262,17 @@ static int write_variables3(FILE *f) {
         else
             fputs("/>\n", f);
     }
-    fprintf(f, "    <Float64 name=\"%s\" valueReference=\"%d\" causality=\"local\" variability=\"continuous\" "
-               "initial=\"calculated\" description=\"%s\">\n      <Dimension start=\"%d\"/>\n    </Float64>\n",
-            WM3_EVENT_INDICATORS_NAME, WM3_VR_EVENT_INDICATORS, WM3_EVENT_INDICATORS_DESCRIPTION, WM_NZ);
+    static const char *z_attributes = "causality=\"local\" variability=\"continuous\" initial=\"calculated\"";
+    if (layout3.arrays) {
+        fprintf(f, "    <Float64 name=\"%s\" valueReference=\"%d\" %s description=\"%s\">\n      <Dimension "
+                   "start=\"%d\"/>\n    </Float64>\n",
+                WM3_EVENT_INDICATORS_NAME, WM3_VR_EVENT_INDICATORS, z_attributes, WM3_EVENT_INDICATORS_DESCRIPTION, WM_NZ);
+    } else {
+        for (unsigned k = 0; k < layout3.n_z; k++)
+            fprintf(f, "    <Float64 name=\"%s[%u]\" valueReference=\"%u\" %s description=\"%s; element %u of %d\"/>\n",
+                    WM3_EVENT_INDICATORS_NAME, k + 1, WM3_VR_EVENT_INDICATORS + k, z_attributes,
+                    WM3_EVENT_INDICATORS_DESCRIPTION, k + 1, WM_NZ);
+    }
     fputs("  </ModelVariables>\n", f);
     return 0;
 }
@@ -291,27 +300,30 @@ static int write_structure3(FILE *f) {
                            (r->is_real && derivative_of(r->name) != NULL);
         if (listed) fprintf(f, "    <InitialUnknown valueReference=\"%u\"/>\n", layout3.var[i].first);
     }
-    fprintf(f, "    <EventIndicator valueReference=\"%d\"/>\n", WM3_VR_EVENT_INDICATORS);
+    for (unsigned k = 0; k < layout3.n_z; k++)
+        fprintf(f, "    <EventIndicator valueReference=\"%u\"/>\n", WM3_VR_EVENT_INDICATORS + k);
     fputs("  </ModelStructure>\n", f);
     return 0;
 }
 
-static int write_fmi3(const char *md_path, const char *build_path) {
-    wm3_layout(&layout3);
+static int write_fmi3(const char *md_path, const char *build_path, bool arrays) {
+    wm3_layout(&layout3, arrays);
+    const char *id = arrays ? "WallMo3" : "WallMo3s";
     FILE *b = fopen(build_path, "w");
     if (!b) {
         perror(build_path);
         return 1;
     }
-    fputs("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-          "<fmiBuildDescription fmiVersion=\"3.0\">\n"
-          "  <BuildConfiguration modelIdentifier=\"WallMo3\">\n"
-          "    <SourceFileSet language=\"C99\">\n"
-          "      <SourceFile name=\"model.c\"/>\n      <SourceFile name=\"variables.c\"/>\n"
-          "      <SourceFile name=\"instance.c\"/>\n"
-          "      <SourceFile name=\"variables3.c\"/>\n      <SourceFile name=\"fmi3.c\"/>\n"
-          "    </SourceFileSet>\n    <Library name=\"m\"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n",
-          b);
+    fprintf(b,
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+            "<fmiBuildDescription fmiVersion=\"3.0\">\n"
+            "  <BuildConfiguration modelIdentifier=\"%s\">\n"
+            "    <SourceFileSet language=\"C99\">\n"
+            "      <SourceFile name=\"model.c\"/>\n      <SourceFile name=\"variables.c\"/>\n"
+            "      <SourceFile name=\"instance.c\"/>\n"
+            "      <SourceFile name=\"variables3.c\"/>\n      <SourceFile name=\"fmi3.c\"/>\n%s"
+            "    </SourceFileSet>\n    <Library name=\"m\"/>\n  </BuildConfiguration>\n</fmiBuildDescription>\n",
+            id, arrays ? "" : "      <PreprocessorDefinition name=\"WM3_ARRAYS\" value=\"0\"/>\n");
     if (fclose(b) != 0) return 1;
     FILE *f = fopen(md_path, "w");
     if (!f) {
@@ -319,19 +331,19 @@ static int write_fmi3(const char *md_path, const char *build_path) {
         return 1;
     }
     char guid[WM_GUID_SIZE];
-    wm_guid(guid);
+    wm3_token(arrays, guid);
     static const char *caps = "canGetAndSetFMUState=\"true\" canSerializeFMUState=\"true\" "
                               "providesDirectionalDerivatives=\"true\" providesAdjointDerivatives=\"true\"";
     fprintf(f,
             "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
             "<fmiModelDescription fmiVersion=\"3.0\" modelName=\"WallMo\" instantiationToken=\"%s\"\n"
             "  description=\"Planar 3-joint arm of the WallMo wall-mounting robot (Sloth and Pedersen, IFAC 2017): "
-            "clamped actuators, end stops, holding torque and tool pose\"\n"
+            "clamped actuators, end stops, holding torque and tool pose%s\"\n"
             "  generationTool=\"WallMo fmu_src\" variableNamingConvention=\"structured\">\n",
-            guid);
-    fprintf(f, "  <ModelExchange modelIdentifier=\"WallMo3\" %s needsCompletedIntegratorStep=\"false\"/>\n", caps);
-    fprintf(f, "  <CoSimulation modelIdentifier=\"WallMo3\" %s canHandleVariableCommunicationStepSize=\"true\" "
-               "hasEventMode=\"false\" providesIntermediateUpdate=\"false\"/>\n", caps);
+            guid, arrays ? "" : "; without arrays, the FMI 2.0 names");
+    fprintf(f, "  <ModelExchange modelIdentifier=\"%s\" %s needsCompletedIntegratorStep=\"false\"/>\n", id, caps);
+    fprintf(f, "  <CoSimulation modelIdentifier=\"%s\" %s canHandleVariableCommunicationStepSize=\"true\" "
+               "hasEventMode=\"false\" providesIntermediateUpdate=\"false\"/>\n", id, caps);
     fputs("  <UnitDefinitions>\n", f);
     for (size_t u = 0; u < N_UNITS; u++) {
         if (!unit_used(u)) continue;
@@ -360,9 +372,11 @@ static int write_fmi3(const char *md_path, const char *build_path) {
 }
 
 int main(int argc, char **argv) {
-    if (argc == 4 && strcmp(argv[1], "--fmi3") == 0) return write_fmi3(argv[2], argv[3]);
+    if (argc == 4 && strcmp(argv[1], "--fmi3") == 0) return write_fmi3(argv[2], argv[3], true);
+    if (argc == 4 && strcmp(argv[1], "--fmi3-scalar") == 0) return write_fmi3(argv[2], argv[3], false);
     if (argc != 2) {
-        fprintf(stderr, "usage: %s OUTPUT.xml\n", argv[0]);
+        fprintf(stderr, "usage: %s OUTPUT.xml | --fmi3 | --fmi3-scalar MODEL_DESCRIPTION.xml BUILD_DESCRIPTION.xml\n",
+                argv[0]);
         return 2;
     }
     FILE *f = fopen(argv[1], "w");

@@ -153,5 +153,8 @@ enum { WM_N_REALS = 0 WM_REALS(WM_COUNT), WM_N_BOOLEANS = 0 WM_BOOLEANS(WM_COUNT
 
 /* The GUID (FMI 2.0) or instantiation token: a hash of this table. */
 void wm_guid(char out[WM_GUID_SIZE]);
+/* The same hash of the table and then of `variant`, for an FMU whose model description is another view of the
+ * table (variables3.h: the FMI 3.0 FMU without arrays); "" gives wm_guid. */
+void wm_guid_variant(const char *variant, char out[WM_GUID_SIZE]);
 
 #endif

@@ -1,5 +1,7 @@
-/* Rows of the table that form FMI 3.0 arrays (variables3.h). */
+/* Rows of the table that form FMI 3.0 arrays, or none (variables3.h). */
 #include "variables3.h"
+
+#include "model.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -22,12 +24,14 @@ static size_t split(const char *name, long *k) {
     return (size_t)(open - name);
 }
 
-void wm3_layout(Wm3Layout *l) {
+void wm3_layout(Wm3Layout *l, bool arrays) {
     memset(l, 0, sizeof *l);
+    l->arrays = arrays;
+    l->n_z = arrays ? 1 : WM_NZ;
     for (unsigned row = 0; row < WM_N_VARIABLES; row++) {
         long k = 0, k_prev = 0;
         const size_t base = split(rows[row].name, &k);
-        if (row > 0 && base > 0 && k > 1) {
+        if (arrays && row > 0 && base > 0 && k > 1) {
             const unsigned prev = row - 1;
             const size_t base_prev = split(rows[prev].name, &k_prev);
             const bool same_type = (row < WM_N_REALS) == (prev < WM_N_REALS);
@@ -41,7 +45,7 @@ void wm3_layout(Wm3Layout *l) {
                 }
             }
         }
-        /* A new variable: "base[1]" starts an array, anything else is a scalar. */
+        /* A new variable: with arrays "base[1]" starts one, anything else is a scalar. */
         l->var[l->n].first = row;
         l->var[l->n].count = 1;
         l->var_of_row[row] = l->n;
@@ -55,6 +59,13 @@ int wm3_variable_of(const Wm3Layout *l, unsigned vr) {
     return l->var[v].first == vr ? (int)v : -1;
 }
 
+bool wm3_event_indicators_of(const Wm3Layout *l, unsigned vr, unsigned *first, unsigned *count) {
+    if (vr < WM3_VR_EVENT_INDICATORS || vr - WM3_VR_EVENT_INDICATORS >= l->n_z) return false;
+    *count = WM_NZ / l->n_z;
+    *first = (vr - WM3_VR_EVENT_INDICATORS) * *count;
+    return true;
+}
+
 void wm3_base_name(const Wm3Layout *l, unsigned row, char *out, size_t size) {
     long k = 0;
     const size_t base = split(rows[row].name, &k);
@@ -62,4 +73,11 @@ void wm3_base_name(const Wm3Layout *l, unsigned row, char *out, size_t size) {
         snprintf(out, size, "%.*s", (int)base, rows[row].name);
     else
         snprintf(out, size, "%s", rows[row].name);
+}
+
+void wm3_token(bool arrays, char out[WM_GUID_SIZE]) {
+    if (arrays)
+        wm_guid(out);
+    else
+        wm_guid_variant("FMI 3.0 without arrays", out);
 }

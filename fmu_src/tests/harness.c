@@ -1,5 +1,7 @@
 #include "harness.h"
 
+#include "variables3.h"
+
 #include <stdlib.h>
 #include <string.h>
 
@@ -48,6 +50,18 @@ const char *wallmo_token(void) {
     static char token[WM_GUID_SIZE];
     if (!token[0]) wm_guid(token);
     return token;
+}
+
+const char *wallmo_token3(void) {
+    static char token[WM_GUID_SIZE];
+    if (!token[0]) wm3_token(WM3_ARRAYS, token);
+    return token;
+}
+
+size_t wallmo_refs3(unsigned row, fmi3ValueReference refs[3]) {
+    const size_t n = WM3_ARRAYS ? 1 : 3;
+    for (size_t i = 0; i < n; i++) refs[i] = row + (unsigned)i;
+    return n;
 }
 
 int test_report(const char *name) {

@@ -48,8 +48,14 @@ void fmi3_quiet_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Strin
 extern const fmi2CallbackFunctions fmi2_callbacks;
 extern const fmi2CallbackFunctions fmi2_quiet_callbacks;
 
-/* The GUID / instantiation token (the same hash of the variables table). */
+/* The FMI 2.0 GUID, and the FMI 3.0 instantiation token of the build under test (WM3_ARRAYS: WallMo3's is the
+ * GUID, WallMo3s's another hash of the table).  Compute both once before starting threads. */
 const char *wallmo_token(void);
+const char *wallmo_token3(void);
+
+/* The FMI 3.0 value references of the three rows from `row` (q[1] .. q[3], tau_cmd[1] ..): one, the array, with
+ * arrays; three without.  Returns how many were written. */
+size_t wallmo_refs3(unsigned row, fmi3ValueReference refs[3]);
 
 /* Value references by the table's ID. */
 #include "variables.h"

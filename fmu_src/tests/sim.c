@@ -55,13 +55,17 @@ static void sim2(bool cs, const double q_ref[3], double kp, double kd, bool quie
 
 static void sim3(bool cs, const double q_ref[3], double kp, double kd, bool quiet, Trajectory *out) {
     fmi3LogMessageCallback log = quiet ? fmi3_quiet_logger : fmi3_logger;
-    fmi3Instance c = cs ? fmi3InstantiateCoSimulation("loop3", wallmo_token(), NULL, false, false, false, false, NULL,
+    fmi3Instance c = cs ? fmi3InstantiateCoSimulation("loop3", wallmo_token3(), NULL, false, false, false, false, NULL,
                                                       0, NULL, log, NULL)
-                        : fmi3InstantiateModelExchange("loop3", wallmo_token(), NULL, false, false, NULL, log);
+                        : fmi3InstantiateModelExchange("loop3", wallmo_token3(), NULL, false, false, NULL, log);
     out->ok = c != NULL;
     if (!c) return;
     /* FMI 3.0 arrays: one value reference for q, qd, tau_hold, tau_cmd each. */
-    const fmi3ValueReference vq = VR_Q1, vqd = VR_QD1, vh = VR_TAU_HOLD1, vu = VR_TAU_CMD1;
+    fmi3ValueReference vq[3], vqd[3], vh[3], vu[3];
+    const size_t n = wallmo_refs3(VR_Q1, vq);
+    wallmo_refs3(VR_QD1, vqd);
+    wallmo_refs3(VR_TAU_HOLD1, vh);
+    wallmo_refs3(VR_TAU_CMD1, vu);
     bool ok = fmi3EnterInitializationMode(c, false, 0, 0, false, 0) == fmi3OK && fmi3ExitInitializationMode(c) == fmi3OK;
     if (!cs) {
         fmi3Boolean b[5];
@@ -72,13 +76,13 @@ static void sim3(bool cs, const double q_ref[3], double kp, double kd, bool quie
     double t = 0.0;
     for (int k = 0; ok && k <= SIM_STEPS; k++) {
         double q[3], qd[3], hold[3], tau[3];
-        ok = fmi3GetFloat64(c, &vq, 1, q, 3) == fmi3OK && fmi3GetFloat64(c, &vqd, 1, qd, 3) == fmi3OK &&
-             fmi3GetFloat64(c, &vh, 1, hold, 3) == fmi3OK;
+        ok = fmi3GetFloat64(c, vq, n, q, 3) == fmi3OK && fmi3GetFloat64(c, vqd, n, qd, 3) == fmi3OK &&
+             fmi3GetFloat64(c, vh, n, hold, 3) == fmi3OK;
         control(q_ref, kp, kd, q, qd, hold, tau);
         memcpy(out->q[k], q, sizeof q);
         memcpy(out->tau[k], tau, sizeof tau);
         if (k == SIM_STEPS) break;
-        ok = ok && fmi3SetFloat64(c, &vu, 1, tau, 3) == fmi3OK;
+        ok = ok && fmi3SetFloat64(c, vu, n, tau, 3) == fmi3OK;
         if (cs) {
             fmi3Boolean ev, term, early;
             double last;

@@ -1,19 +1,22 @@
 /* Bad calls to the FMI 3.0 layer, in C, so that the sanitizer build and valgrind see them: each returns the
  * status FMI 3.0 asks for with one logged error, and the instance is then in the error state (refuses progress,
  * recovers with fmi3Reset).  tests/test_fmi3_calls.py has one test per row of docs/fmi3.md; this is the same
- * ground for the C tools. */
+ * ground for the C tools.  Built twice: on the layer with arrays and without (WM3_ARRAYS=0, test_fmi3_calls_scalar),
+ * where q is q[1], q[2], q[3] (wallmo_refs3). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "harness.h"
+#include "model.h"
+#include "variables3.h"
 
 static fmi3Instance cs(void) {
-    return fmi3InstantiateCoSimulation("cs", wallmo_token(), NULL, false, false, false, false, NULL, 0, NULL,
+    return fmi3InstantiateCoSimulation("cs", wallmo_token3(), NULL, false, false, false, false, NULL, 0, NULL,
                                        fmi3_logger, NULL);
 }
 static fmi3Instance me(void) {
-    return fmi3InstantiateModelExchange("me", wallmo_token(), NULL, false, false, NULL, fmi3_logger);
+    return fmi3InstantiateModelExchange("me", wallmo_token3(), NULL, false, false, NULL, fmi3_logger);
 }
 static fmi3Instance cs_stepping(void) {
     fmi3Instance c = cs();
@@ -39,9 +42,10 @@ static double last;
 static void check_error_state_and_reset(fmi3Instance c) {
     CHECK_STATUS(STEP(c, 0.0, 1e-3), fmi3Error);
     CHECK_STATUS(fmi3Terminate(c), fmi3Error);
-    const fmi3ValueReference q = VR_Q1;
+    fmi3ValueReference q[3];
+    const size_t n = wallmo_refs3(VR_Q1, q);
     double v[3];
-    CHECK_STATUS(fmi3GetFloat64(c, &q, 1, v, 3), fmi3OK);
+    CHECK_STATUS(fmi3GetFloat64(c, q, n, v, 3), fmi3OK);
     CHECK_STATUS(fmi3Reset(c), fmi3OK);
     CHECK_STATUS(fmi3EnterInitializationMode(c, false, 0.0, 0.0, false, 0.0), fmi3OK);
     CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3OK);
@@ -53,22 +57,26 @@ static void check_error_state_and_reset(fmi3Instance c) {
 }
 
 int main(void) {
-    const fmi3ValueReference vr_q = VR_Q1, vr_tau_cmd = VR_TAU_CMD1, vr_m1 = VR_M1, vr_unknown = 9999,
-                             vr_element = VR_Q2, vr_h_int = VR_H_INT, vr_sat = VR_SATURATED1;
+    const fmi3ValueReference vr_m1 = VR_M1, vr_unknown = 9999, vr_element = VR_Q2, vr_h_int = VR_H_INT,
+                             vr_sat = VR_SATURATED1;
+    fmi3ValueReference vr_q[3], vr_tau_cmd[3], vr_qdd[3];
+    const size_t n3 = wallmo_refs3(VR_Q1, vr_q);
+    wallmo_refs3(VR_TAU_CMD1, vr_tau_cmd);
+    wallmo_refs3(VR_QDD1, vr_qdd);
     double v3[3] = {0, 0, 0}, v1 = 0.0;
 
     /* instantiation */
     CHECK(!fmi3InstantiateCoSimulation("x", "{wrong}", NULL, false, false, false, false, NULL, 0, NULL, fmi3_logger,
                                        NULL));
     CHECK(!fmi3InstantiateCoSimulation("x", NULL, NULL, false, false, false, false, NULL, 0, NULL, fmi3_logger, NULL));
-    CHECK(!fmi3InstantiateModelExchange("  ", wallmo_token(), NULL, false, false, NULL, fmi3_logger));
-    CHECK(!fmi3InstantiateModelExchange(NULL, wallmo_token(), NULL, false, false, NULL, NULL));
-    CHECK(!fmi3InstantiateCoSimulation("x", wallmo_token(), NULL, false, false, true, false, NULL, 0, NULL,
+    CHECK(!fmi3InstantiateModelExchange("  ", wallmo_token3(), NULL, false, false, NULL, fmi3_logger));
+    CHECK(!fmi3InstantiateModelExchange(NULL, wallmo_token3(), NULL, false, false, NULL, NULL));
+    CHECK(!fmi3InstantiateCoSimulation("x", wallmo_token3(), NULL, false, false, true, false, NULL, 0, NULL,
                                        fmi3_logger, NULL));
-    CHECK(!fmi3InstantiateScheduledExecution("x", wallmo_token(), NULL, false, false, NULL, fmi3_logger, NULL, NULL,
+    CHECK(!fmi3InstantiateScheduledExecution("x", wallmo_token3(), NULL, false, false, NULL, fmi3_logger, NULL, NULL,
                                              NULL));
     {
-        fmi3Instance c = fmi3InstantiateCoSimulation("x", wallmo_token(), "relative/no-slash", false, false, false,
+        fmi3Instance c = fmi3InstantiateCoSimulation("x", wallmo_token3(), "relative/no-slash", false, false, false,
                                                      false, NULL, 0, NULL, fmi3_logger, NULL);
         CHECK(c);
         fmi3FreeInstance(c);
@@ -82,7 +90,7 @@ int main(void) {
         CHECK_STATUS(STEP(c, 0.0, 1e-3), fmi3Error);
         fmi3FreeInstance(c);
         c = cs();
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_q, 1, v3, 3), fmi3Error);
+        CHECK_STATUS(fmi3GetFloat64(c, vr_q, n3, v3, 3), fmi3Error);
         fmi3FreeInstance(c);
         c = cs();
         CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3Error);
@@ -119,15 +127,16 @@ int main(void) {
         fmi3Instance c = cs_stepping();
         CHECK_STATUS(fmi3GetFloat64(c, NULL, 1, v3, 3), fmi3Error);
         check_error_state_and_reset(c);
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_q, 1, NULL, 3), fmi3Error);
+        CHECK_STATUS(fmi3GetFloat64(c, vr_q, n3, NULL, 3), fmi3Error);
         check_error_state_and_reset(c);
         CHECK_STATUS(fmi3GetFloat64(c, &vr_unknown, 1, v3, 1), fmi3Error);
         check_error_state_and_reset(c);
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_element, 1, v3, 1), fmi3Error);
+        /* q[2]: with arrays no variable, without a variable of one value, not three */
+        CHECK_STATUS(fmi3GetFloat64(c, &vr_element, 1, v3, WM3_ARRAYS ? 1 : 3), fmi3Error);
         check_error_state_and_reset(c);
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_q, 1, v3, 2), fmi3Error);
+        CHECK_STATUS(fmi3GetFloat64(c, vr_q, n3, v3, 2), fmi3Error);
         check_error_state_and_reset(c);
-        CHECK_STATUS(fmi3GetBoolean(c, &vr_q, 1, (fmi3Boolean *)v3, 3), fmi3Error);
+        CHECK_STATUS(fmi3GetBoolean(c, vr_q, n3, (fmi3Boolean *)v3, 3), fmi3Error);
         check_error_state_and_reset(c);
         CHECK_STATUS(fmi3GetFMUState(c, NULL), fmi3Error);
         check_error_state_and_reset(c);
@@ -150,16 +159,16 @@ int main(void) {
     {
         fmi3Instance c = cs_stepping();
         double bad[3] = {NAN, 0, 0};
-        CHECK_STATUS(fmi3SetFloat64(c, &vr_tau_cmd, 1, bad, 3), fmi3Error);
+        CHECK_STATUS(fmi3SetFloat64(c, vr_tau_cmd, n3, bad, 3), fmi3Error);
         check_error_state_and_reset(c);
         bad[0] = 0.0;
         bad[2] = INFINITY;
-        CHECK_STATUS(fmi3SetFloat64(c, &vr_tau_cmd, 1, bad, 3), fmi3Error);
+        CHECK_STATUS(fmi3SetFloat64(c, vr_tau_cmd, n3, bad, 3), fmi3Error);
         check_error_state_and_reset(c);
         v1 = 20.0;
         CHECK_STATUS(fmi3SetFloat64(c, &vr_m1, 1, &v1, 1), fmi3Error); /* fixed, after initialisation */
         check_error_state_and_reset(c);
-        CHECK_STATUS(fmi3SetFloat64(c, &vr_q, 1, v3, 3), fmi3Error); /* an output */
+        CHECK_STATUS(fmi3SetFloat64(c, vr_q, n3, v3, 3), fmi3Error); /* an output */
         check_error_state_and_reset(c);
         fmi3Boolean t = true;
         CHECK_STATUS(fmi3SetBoolean(c, &vr_sat, 1, &t, 1), fmi3Error);
@@ -226,10 +235,10 @@ int main(void) {
         CHECK_STATUS(fmi3DeserializeFMUState(c, bytes, n, &t), fmi3OK);
         CHECK_STATUS(fmi3SetFMUState(c, t), fmi3OK);
         double before[3], after[3];
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_q, 1, before, 3), fmi3OK);
+        CHECK_STATUS(fmi3GetFloat64(c, vr_q, n3, before, 3), fmi3OK);
         CHECK_STATUS(STEP(c, 1e-2, 1e-2), fmi3OK);
         CHECK_STATUS(fmi3SetFMUState(c, t), fmi3OK);
-        CHECK_STATUS(fmi3GetFloat64(c, &vr_q, 1, after, 3), fmi3OK);
+        CHECK_STATUS(fmi3GetFloat64(c, vr_q, n3, after, 3), fmi3OK);
         CHECK(memcmp(before, after, sizeof before) == 0);
         CHECK_STATUS(fmi3FreeFMUState(c, &s), fmi3OK);
         CHECK_STATUS(fmi3FreeFMUState(c, &t), fmi3OK);
@@ -241,17 +250,40 @@ int main(void) {
     /* directional and adjoint derivatives: bad knowns, agreement of the two */
     {
         fmi3Instance c = me_continuous();
-        const fmi3ValueReference unknown = VR_QDD1, known[2] = {VR_Q1, VR_TAU_CMD1};
+        fmi3ValueReference known[6];
+        const size_t n_known = wallmo_refs3(VR_Q1, known) + wallmo_refs3(VR_TAU_CMD1, known + n3);
         double seed[6] = {0.1, -0.2, 0.3, 1.0, 2.0, -1.0}, jv[3], w[3] = {1.0, -0.5, 0.25}, wj[6];
-        CHECK_STATUS(fmi3GetDirectionalDerivative(c, &unknown, 1, &vr_m1, 1, seed, 1, jv, 3), fmi3Error);
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, vr_qdd, n3, &vr_m1, 1, seed, 1, jv, 3), fmi3Error);
         fmi3FreeInstance(c);
         c = me_continuous();
-        CHECK_STATUS(fmi3GetDirectionalDerivative(c, &unknown, 1, known, 2, seed, 6, jv, 3), fmi3OK);
-        CHECK_STATUS(fmi3GetAdjointDerivative(c, &unknown, 1, known, 2, w, 3, wj, 6), fmi3OK);
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, vr_qdd, n3, known, n_known, seed, 6, jv, 3), fmi3OK);
+        CHECK_STATUS(fmi3GetAdjointDerivative(c, vr_qdd, n3, known, n_known, w, 3, wj, 6), fmi3OK);
         double lhs = 0, rhs = 0;
         for (int i = 0; i < 3; i++) lhs += w[i] * jv[i];
         for (int j = 0; j < 6; j++) rhs += wj[j] * seed[j];
         CHECK(fabs(lhs - rhs) <= 1e-9 * (1.0 + fabs(lhs)));
+        fmi3FreeInstance(c);
+    }
+
+    /* The event indicators as variables (z, or z[1] .. z[12]) give fmi3GetEventIndicators' values, the last
+     * variable alone its last values; a wrong count and a reference past them are refused. */
+    {
+        fmi3Instance c = me_continuous();
+        double z[WM_NZ], zv[WM_NZ];
+        fmi3ValueReference zr[WM_NZ];
+        const size_t nz = WM3_ARRAYS ? 1 : WM_NZ;
+        for (size_t i = 0; i < nz; i++) zr[i] = WM3_VR_EVENT_INDICATORS + (unsigned)i;
+        CHECK_STATUS(fmi3GetEventIndicators(c, z, WM_NZ), fmi3OK);
+        CHECK_STATUS(fmi3GetFloat64(c, zr, nz, zv, WM_NZ), fmi3OK);
+        CHECK(memcmp(z, zv, sizeof z) == 0);
+        const fmi3ValueReference last = WM3_VR_EVENT_INDICATORS + (unsigned)nz - 1;
+        CHECK_STATUS(fmi3GetFloat64(c, &last, 1, zv, WM_NZ / nz), fmi3OK);
+        CHECK(zv[0] == z[WM_NZ - WM_NZ / nz]);
+        CHECK_STATUS(fmi3GetFloat64(c, zr, nz, zv, WM_NZ - 1), fmi3Error);
+        fmi3FreeInstance(c);
+        c = me_continuous();
+        const fmi3ValueReference past = WM3_VR_EVENT_INDICATORS + (unsigned)nz;
+        CHECK_STATUS(fmi3GetFloat64(c, &past, 1, zv, 1), fmi3Error);
         fmi3FreeInstance(c);
     }
     return test_report("test_fmi3_calls");

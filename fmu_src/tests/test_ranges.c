@@ -96,9 +96,10 @@ static void run2(unsigned row, const Case *k, bool accepted) {
     fmi2FreeInstance(c);
 }
 
-/* FMI 3.0 sets an array whole: the changed element with the start values of the others. */
+/* FMI 3.0 sets the variable of each changed row whole: an array (WallMo3) with the start values of its other
+ * elements, a scalar (WallMo3s) alone. */
 static void run3(unsigned row, const Case *k, bool accepted) {
-    fmi3Instance c = fmi3InstantiateCoSimulation("ranges3", wallmo_token(), NULL, false, false, false, false, NULL, 0,
+    fmi3Instance c = fmi3InstantiateCoSimulation("ranges3", wallmo_token3(), NULL, false, false, false, false, NULL, 0,
                                                  NULL, fmi3_logger, NULL);
     CHECK(c);
     if (!c) return;
@@ -124,7 +125,7 @@ static void run(unsigned row, double v, bool accepted) {
 }
 
 int main(void) {
-    wm3_layout(&layout);
+    wm3_layout(&layout, WM3_ARRAYS);
     unsigned n_parameters = 0;
     for (unsigned row = 0; row < WM_N_REALS; row++) {
         const Range *r = &ranges[row];

@@ -22,6 +22,7 @@ static Job jobs[4], alone[4];
 
 int main(void) {
     (void)wallmo_token(); /* computed once before the threads start */
+    (void)wallmo_token3();
     const Job init[4] = {{SIM_FMI2_CS, {0.7, 0.95, 0.9}, 4000.0, 600.0, {{{0}}, {{0}}, false}},
                          {SIM_FMI2_CS, {0.2, 0.8, 0.3}, 2500.0, 300.0, {{{0}}, {{0}}, false}},
                          {SIM_FMI3_CS, {0.7, 0.95, 0.9}, 4000.0, 600.0, {{{0}}, {{0}}, false}},
