@@ -61,7 +61,11 @@ def _version() -> str:
 
 
 def _fmu_export(args: argparse.Namespace) -> int:
-    source = fmu_path(args.fmi_version)
+    if args.scalar and args.fmi_version != 3:
+        print("wallmo fmu export: --scalar is for FMI 3.0 (--fmi-version 3); WallMo.fmu (FMI 2.0) has no arrays",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_USAGE
+    source = fmu_path(args.fmi_version, scalar=args.scalar)
     dest = Path(args.path)
     if args.path.endswith(("/", "\\")) or dest.is_dir():
         if not dest.is_dir():
@@ -418,8 +422,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     fmu = sub.add_parser("fmu", help="the arm FMU").add_subparsers(dest="fmu_command", required=True)
-    export = fmu.add_parser("export", help="write WallMo.fmu (or WallMo3.fmu) for other FMI tools")
+    export = fmu.add_parser("export", help="write WallMo.fmu (or WallMo3.fmu, WallMo3s.fmu) for other FMI tools")
     _add_fmi_version(export, "which FMU: 2 for WallMo.fmu (default), 3 for WallMo3.fmu")
+    export.add_argument(
+        "--scalar", action="store_true",
+        help="with --fmi-version 3: WallMo3s.fmu, the FMI 3.0 FMU without arrays (the FMI 2.0 names q[1], ...), "
+        "for importers that do not support FMI 3.0 arrays",
+    )  # fmt: skip
     export.add_argument("path", help="file (.fmu) or existing folder to write to")
     export.set_defaults(func=_fmu_export)
 

@@ -1,10 +1,12 @@
 """The arm FMU seen from Python: fmpy loads and initialises it, the step loop calls its C functions directly.
 
-Either build of the FMU runs: WallMo.fmu (FMI 2.0) or WallMo3.fmu (FMI 3.0, docs/fmi3.md), chosen with
-``fmi_version`` or read from the model description's ``fmiVersion``.  The harness speaks the FMI 2.0 names
-throughout (``q[1]``, ``kf[2]``).  FMI 3.0 has arrays instead (``q``, ``kf``), so the plant keeps an *element view*
-of the model description (:func:`element_view`): one variable per value, an array's elements named as in FMI 2.0,
-each mapped to the array that holds it and its position there.  For FMI 2.0 the view is the description itself.
+Every build of the FMU runs: WallMo.fmu (FMI 2.0), WallMo3.fmu (FMI 3.0, docs/fmi3.md) or WallMo3s.fmu (FMI 3.0
+without arrays, for importers that have no array support), chosen with ``fmi_version`` (and
+``fmu_path(3, scalar=True)``) or read from the model description's ``fmiVersion``.  The harness speaks the FMI 2.0
+names throughout (``q[1]``, ``kf[2]``).  WallMo3.fmu has arrays instead (``q``, ``kf``), so the plant keeps an
+*element view* of the model description (:func:`element_view`): one variable per value, an array's elements named
+as in FMI 2.0, each mapped to the array that holds it and its position there.  For a description without arrays
+(FMI 2.0, WallMo3s.fmu) the view is the description itself.
 
 Every value reference comes from the FMU's modelDescription.xml, looked up by variable name (for FMI 3.0 the
 array's); the names are the FMU's interface (fmu_src/variables.h, fmu_src/variables3.c).
@@ -51,6 +53,7 @@ from fmpy.model_description import ModelDescription, ScalarVariable
 __all__ = [
     "BOOLEAN_OUTPUTS",
     "FMI_VERSIONS",
+    "FMU3S_ENV",
     "FMU3_ENV",
     "FMU_ENV",
     "INPUTS",
@@ -81,9 +84,15 @@ FMU_ENV = "WALLMO_FMU"
 """Environment variable that points the harness at another build of the FMI 2.0 FMU."""
 FMU3_ENV = "WALLMO_FMU3"
 """Environment variable that points the harness at another build of the FMI 3.0 FMU."""
+FMU3S_ENV = "WALLMO_FMU3S"
+"""Environment variable that points the harness at another build of the FMI 3.0 FMU without arrays."""
 FMI_VERSIONS = (2, 3)
 """The FMI versions the harness has an FMU for."""
-_FMU_FILES = {2: ("WallMo.fmu", FMU_ENV), 3: ("WallMo3.fmu", FMU3_ENV)}
+_FMU_FILES = {
+    (2, False): ("WallMo.fmu", FMU_ENV),
+    (3, False): ("WallMo3.fmu", FMU3_ENV),
+    (3, True): ("WallMo3s.fmu", FMU3S_ENV),
+}
 
 N_JOINTS = 3
 INPUTS = tuple(f"tau_cmd[{i}]" for i in range(1, N_JOINTS + 1))
@@ -104,14 +113,20 @@ BOOLEAN_OUTPUTS = (*(f"saturated[{i}]" for i in range(1, 4)), *(f"at_limit[{i}]"
 Q, QD, TAU, TAU_HOLD, POSE = 0, 3, 6, 9, 12
 
 
-def fmu_path(fmi_version: int = 2) -> Path:
-    """The FMU file of one FMI version (2: WallMo.fmu, 3: WallMo3.fmu): $WALLMO_FMU (or $WALLMO_FMU3) if set, else
-    the one built and installed with the package."""
-    if fmi_version not in _FMU_FILES:
+def fmu_path(fmi_version: int = 2, scalar: bool = False) -> Path:
+    """The FMU file of one FMI version (2: WallMo.fmu, 3: WallMo3.fmu, or with ``scalar`` WallMo3s.fmu, the FMI 3.0
+    FMU without arrays): $WALLMO_FMU (or $WALLMO_FMU3, $WALLMO_FMU3S) if set, else the one built and installed with
+    the package."""
+    if fmi_version not in FMI_VERSIONS:
         raise ValueError(
             f"FMI version {fmi_version!r}: the harness has FMUs for FMI {' and '.join(map(str, FMI_VERSIONS))}"
         )
-    filename, env = _FMU_FILES[fmi_version]
+    if (fmi_version, scalar) not in _FMU_FILES:
+        raise ValueError(
+            f"there is no FMI {fmi_version} FMU without arrays: only FMI 3.0 has arrays, and WallMo.fmu has the "
+            "FMI 2.0 names already"
+        )
+    filename, env = _FMU_FILES[fmi_version, scalar]
     override = os.environ.get(env)
     if override:
         path = Path(override)

@@ -1,8 +1,10 @@
-"""Raw ctypes access to the WallMo3 FMU's FMI 3.0 functions, for tests that make bad calls on purpose.
+"""Raw ctypes access to the FMI 3.0 functions of WallMo3.fmu or WallMo3s.fmu (the FMU without arrays), for tests
+that make bad calls on purpose.
 
 Every function is declared by hand with ``c_void_p`` for its pointer arguments, so a test can pass ``None`` (NULL),
 read the raw ``fmi3Status`` and see what the FMU logged through ``logMessage`` (FMI 3.0 passes the message as is,
-with no printf format).
+with no printf format).  :meth:`Library.refs` gives the value references of an FMI 2.0 array name on either FMU:
+the array's one (``q``) or its elements' (``q[1]``, ``q[2]``, ``q[3]``).
 """
 
 from __future__ import annotations
@@ -75,14 +77,20 @@ def vrs(*refs: int) -> ctypes.Array:
     return (VR * len(refs))(*refs)
 
 
-def fmu3_path() -> Path:
-    """WallMo3.fmu: $WALLMO_FMU3, else the one installed beside the harness package."""
-    override = os.environ.get("WALLMO_FMU3")
+VARIANTS = ("arrays", "scalar")
+"""The two FMI 3.0 FMUs: WallMo3.fmu (arrays) and WallMo3s.fmu (scalar: no arrays, the FMI 2.0 names)."""
+
+
+def fmu3_path(variant: str = "arrays") -> Path:
+    """WallMo3.fmu (or, for the "scalar" variant, WallMo3s.fmu): $WALLMO_FMU3 ($WALLMO_FMU3S), else the one
+    installed beside the harness package."""
+    name, env = {"arrays": ("WallMo3.fmu", "WALLMO_FMU3"), "scalar": ("WallMo3s.fmu", "WALLMO_FMU3S")}[variant]
+    override = os.environ.get(env)
     if override:
         return Path(override)
     from harness.plant import fmu_path
 
-    return fmu_path().with_name("WallMo3.fmu")
+    return fmu_path().with_name(name)
 
 
 @dataclass
@@ -93,7 +101,7 @@ class Message:
 
 
 class Library:
-    """The WallMo3 binary, unpacked once, with every FMI 3.0 function declared for raw calls."""
+    """The binary of an FMI 3.0 FMU, unpacked once, with every FMI 3.0 function declared for raw calls."""
 
     def __init__(self, fmu: Path) -> None:
         self.dir = tempfile.mkdtemp(prefix="wallmo3-")
@@ -101,7 +109,9 @@ class Library:
         self.md: ModelDescription = read_model_description(self.dir)
         self.token: str = self.md.instantiationToken
         self.vr: dict[str, int] = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.dll = ctypes.CDLL(os.path.join(self.dir, "binaries", "x86_64-linux", "WallMo3.so"))
+        self.arrays = any(v.dimensions for v in self.md.modelVariables)
+        identifier = self.md.coSimulation.modelIdentifier
+        self.dll = ctypes.CDLL(os.path.join(self.dir, "binaries", "x86_64-linux", f"{identifier}.so"))
         self.dll.fmi3GetVersion.restype = c_char_p
         for name in ("fmi3InstantiateCoSimulation", "fmi3InstantiateModelExchange"):
             getattr(self.dll, name).restype = c_void_p
@@ -124,6 +134,18 @@ class Library:
             f = getattr(self.dll, name)
             f.restype = restype
             f.argtypes = [c_void_p, *argtypes]
+
+    def refs(self, name: str) -> tuple[ctypes.Array, int]:
+        """The value references of ``name`` and their number: the variable itself, or where the FMU has no such
+        variable, the elements ``name[1]`` .. ``name[n]`` of the FMI 2.0 names."""
+        if name in self.vr:
+            return vrs(self.vr[name]), 1
+        elements = []
+        while f"{name}[{len(elements) + 1}]" in self.vr:
+            elements.append(self.vr[f"{name}[{len(elements) + 1}]"])
+        if not elements:
+            raise KeyError(name)
+        return vrs(*elements), len(elements)
 
     def instantiate_raw(
         self,
@@ -191,7 +213,7 @@ class Instance:
 
     def get(self, name: str, n: int = 1) -> list[float]:
         out = (c_double * n)()
-        assert self.fmi3GetFloat64(vrs(self.lib.vr[name]), 1, out, n) == OK, self.errors
+        assert self.fmi3GetFloat64(*self.lib.refs(name), out, n) == OK, self.errors
         return list(out)
 
     def free(self) -> None:

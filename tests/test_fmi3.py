@@ -1,4 +1,9 @@
-"""WallMo3.fmu (FMI 3.0) as other tools see it, and against WallMo.fmu (FMI 2.0) on the same inputs."""
+"""WallMo3.fmu and WallMo3s.fmu (FMI 3.0 with and without arrays) as other tools see them, against WallMo.fmu
+(FMI 2.0) on the same inputs, and WallMo3s.fmu against WallMo3.fmu bit for bit.
+
+A test that holds for both FMI 3.0 FMUs is parametrised with the variant ("arrays", "scalar"); :func:`_refs` gives
+the value references of a name such as ``q`` on either (the array's one, or those of ``q[1]`` .. ``q[3]``).
+"""
 
 from __future__ import annotations
 
@@ -7,7 +12,7 @@ from ctypes import c_double
 
 import numpy as np
 import pytest
-from fmi3_raw import fmu3_path
+from fmi3_raw import VARIANTS, fmu3_path
 from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
@@ -21,8 +26,19 @@ def fmu3() -> str:
     return str(fmu3_path())
 
 
-def test_validate_both_fmus(fmu3: str, fmu_file) -> None:
+@pytest.fixture(scope="module")
+def fmu3s() -> str:
+    return str(fmu3_path("scalar"))
+
+
+def _refs(vr: dict[str, int], *names: str) -> list[int]:
+    """The value references of ``names`` on either FMI 3.0 FMU: a variable's own, else its elements' ([1] .. [3])."""
+    return [r for name in names for r in ([vr[name]] if name in vr else [vr[f"{name}[{i}]"] for i in (1, 2, 3)])]
+
+
+def test_validate_every_fmu(fmu3: str, fmu3s: str, fmu_file) -> None:
     assert validate_fmu(fmu3) == []
+    assert validate_fmu(fmu3s) == []
     assert validate_fmu(str(fmu_file)) == []
 
 
@@ -48,10 +64,49 @@ def test_layout_and_arrays(fmu3: str, model_description) -> None:
         assert by_name[base].causality == v.causality
 
 
+def test_scalar_fmu_has_the_fmi2_variables(fmu3s: str, fmu3: str, model_description) -> None:
+    """WallMo3s.fmu: no arrays; every FMI 2.0 variable with its name, value reference, causality, variability,
+    start, range, unit and description, the same states, outputs and dependencies; the event indicators as the
+    locals z[1] .. z[12] after them; its own model identifier and instantiation token."""
+    names = set(zipfile.ZipFile(fmu3s).namelist())
+    assert {"modelDescription.xml", "binaries/x86_64-linux/WallMo3s.so", "sources/buildDescription.xml"} <= names
+    md = read_model_description(fmu3s)
+    assert md.fmiVersion == "3.0"
+    assert md.coSimulation.modelIdentifier == md.modelExchange.modelIdentifier == "WallMo3s"
+    assert md.instantiationToken not in (model_description.guid, read_model_description(fmu3).instantiationToken)
+    assert not any(v.dimensions for v in md.modelVariables)
+    fields = ("name", "valueReference", "causality", "variability", "start", "min", "max", "unit", "description")
+    fmi2 = [tuple(getattr(v, f) for f in fields) for v in model_description.modelVariables]
+    assert [tuple(getattr(v, f) for f in fields) for v in md.modelVariables[: len(fmi2)]] == fmi2
+    z = md.modelVariables[len(fmi2) :]
+    assert [(v.name, v.valueReference, v.causality) for v in z] == [
+        (f"z[{k}]", len(fmi2) + k - 1, "local") for k in range(1, 13)
+    ]
+    assert [e.variable.name for e in md.eventIndicators] == [v.name for v in z]
+    assert md.numberOfContinuousStates == 6 and md.numberOfEventIndicators == 12
+
+    def structure(m) -> list:
+        derivatives = [(v.name, v.derivative.name) for v in m.modelVariables if v.derivative]
+        outputs = [(u.variable.name, sorted(d.name for d in u.dependencies)) for u in m.outputs]
+        return [derivatives, outputs, [u.variable.name for u in m.derivatives]]
+
+    assert structure(md) == structure(model_description)
+    build = zipfile.ZipFile(fmu3s).read("sources/buildDescription.xml").decode()
+    assert 'modelIdentifier="WallMo3s"' in build and '<PreprocessorDefinition name="WM3_ARRAYS" value="0"/>' in build
+
+
 @pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
-def test_fmpy_simulates(fmu3: str, fmi_type: str) -> None:
-    r = simulate_fmu(fmu3, fmi_type=fmi_type, stop_time=0.1, output_interval=1e-3, output=["q", "tau"])
-    assert len(r) > 50 and np.all(np.isfinite(r["q"]))
+def test_fmpy_simulates_either_fmu_and_the_two_agree_bit_for_bit(fmu3: str, fmu3s: str, fmi_type: str) -> None:
+    """fmpy's simulate_fmu with its defaults (zero torque: the arm falls into its end stops; ME with CVode) on both
+    FMI 3.0 FMUs: WallMo3s.fmu's q[i] and tau[i] are WallMo3.fmu's q and tau, element i, bit for bit."""
+    kwargs = {"fmi_type": fmi_type, "stop_time": 0.5, "output_interval": 1e-3}
+    a = simulate_fmu(fmu3, output=["q", "tau"], **kwargs)
+    s = simulate_fmu(fmu3s, output=[f"{n}[{i}]" for n in ("q", "tau") for i in (1, 2, 3)], **kwargs)
+    assert len(a) > 400 and np.all(np.isfinite(a["q"]))
+    assert np.array_equal(s["time"], a["time"])
+    for name in ("q", "tau"):
+        for i in range(3):
+            assert np.array_equal(s[f"{name}[{i + 1}]"], a[name][:, i]), (name, i)
 
 
 def _fmi2_cs_run(fmu2: str, md2, taus: np.ndarray, h: float) -> np.ndarray:
@@ -74,19 +129,29 @@ def _fmi2_cs_run(fmu2: str, md2, taus: np.ndarray, h: float) -> np.ndarray:
     return np.array(out)
 
 
-def _fmi3_cs_run(fmu3: str, taus: np.ndarray, h: float) -> np.ndarray:
+def _slave(fmu3: str, name: str) -> tuple[FMU3Slave, dict[str, int]]:
+    """An FMI 3.0 Co-Simulation instance of either FMU, initialised, and its value references by name."""
     md = read_model_description(fmu3)
-    s = FMU3Slave(guid=md.instantiationToken, unzipDirectory=_unzip(fmu3), modelIdentifier="WallMo3", instanceName="b")
+    s = FMU3Slave(
+        guid=md.instantiationToken, unzipDirectory=_unzip(fmu3), modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=name,
+    )  # fmt: skip
     s.instantiate()
     s.enterInitializationMode(startTime=0.0)
     s.exitInitializationMode()
-    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _fmi3_cs_run(fmu3: str, taus: np.ndarray, h: float) -> np.ndarray:
+    """q, qd, the applied tau and the saturation and end-stop flags after each step of ``taus``."""
+    s, vr = _slave(fmu3, "b")
     out, t = [], 0.0
     for tau in taus:
-        s.setFloat64([vr["tau_cmd"]], list(tau))
+        s.setFloat64(_refs(vr, "tau_cmd"), list(tau))
         s.doStep(t, h)
         t += h
-        out.append(s.getFloat64([vr["q"], vr["qd"]], nValues=6))
+        flags = s.getBoolean(_refs(vr, "saturated", "at_limit"), nValues=6)
+        out.append(s.getFloat64(_refs(vr, "q", "qd", "tau"), nValues=9) + [float(f) for f in flags])
     s.terminate()
     s.freeInstance()
     return np.array(out)
@@ -103,22 +168,76 @@ def _unzip(fmu: str) -> str:
     return _UNZIPPED[fmu]
 
 
-def test_fmi2_and_fmi3_cs_agree(fmu3: str, fmu_file, model_description) -> None:
+def test_fmi2_and_fmi3_cs_agree(fmu3: str, fmu3s: str, fmu_file, model_description) -> None:
+    """200 random torques, some beyond the bounds, through FMI 2.0 and both FMI 3.0 FMUs: the same states; and the
+    FMU without arrays gives the array FMU's states, applied torques and flags bit for bit."""
     rng = np.random.default_rng(7)
-    taus = rng.uniform(-1.0, 1.0, size=(200, 3)) * np.array([1200.0, 4000.0, 450.0])  # some beyond the bounds
+    taus = rng.uniform(-1.0, 1.0, size=(200, 3)) * np.array([1200.0, 4000.0, 450.0])
     a = _fmi2_cs_run(str(fmu_file), model_description, taus, 2e-3)
     b = _fmi3_cs_run(fmu3, taus, 2e-3)
+    c = _fmi3_cs_run(fmu3s, taus, 2e-3)
     assert np.all(np.isfinite(a))
-    np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b[:, :6], a, rtol=0, atol=1e-12)
+    assert np.array_equal(c, b)
+    assert b[:, 9:12].any(), "some torques should saturate"
 
 
-def test_fmi2_and_fmi3_me_derivatives_and_jacobians_agree(fmu3: str, fmu_file, model_description) -> None:
-    md3 = read_model_description(fmu3)
+def _me_samples(n: int) -> list[tuple[float, list[float], list[float], list[float], list[float]]]:
+    """n random (t, states, tau_cmd, directional seed, adjoint seed)."""
+    rng = np.random.default_rng(3)
+    return [
+        (
+            float(rng.uniform(0, 1)),
+            list(rng.uniform([-0.3, 0.6, -0.2, -1, -1, -1], [1.5, 1.3, 1.7, 1, 1, 1])),
+            list(rng.uniform(-500, 500, 3)),
+            list(rng.normal(size=9)),
+            list(rng.normal(size=6)),
+        )
+        for _ in range(n)
+    ]
+
+
+def _fmi3_me_results(fmu3: str, samples: list) -> list[list[list[float]]]:
+    """For each sample on either FMI 3.0 FMU: the state derivatives, the event indicators (from
+    fmi3GetEventIndicators and read as the variables z), the directional derivative of (qdd, tau_hold) with respect
+    to (q, qd, tau_cmd) along the seed and the adjoint derivative along the other seed."""
+    md = read_model_description(fmu3)
+    m = FMU3Model(
+        guid=md.instantiationToken, unzipDirectory=_unzip(fmu3), modelIdentifier=md.modelExchange.modelIdentifier,
+        instanceName="b",
+    )  # fmt: skip
+    m.instantiate()
+    m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    m.updateDiscreteStates()
+    m.enterContinuousTimeMode()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    z_refs = [e.variable.valueReference for e in md.eventIndicators]
+    unknowns, knowns = _refs(vr, "qdd", "tau_hold"), _refs(vr, "q", "qd", "tau_cmd")
+    out = []
+    for t, x, tau, seed, w in samples:
+        m.setTime(t)
+        m.setContinuousStates((c_double * 6)(*x), 6)
+        m.setFloat64(_refs(vr, "tau_cmd"), tau)
+        dx, z = (c_double * 6)(), (c_double * 12)()
+        m.getContinuousStateDerivatives(dx, 6)
+        m.getEventIndicators(z, 12)
+        out.append([
+            list(dx), list(z), m.getFloat64(z_refs, nValues=12),
+            m.getDirectionalDerivative(unknowns, knowns, seed, nSensitivity=6),
+            m.getAdjointDerivative(unknowns, knowns, w, nSensitivity=9),
+        ])  # fmt: skip
+    m.terminate()
+    m.freeInstance()
+    return out
+
+
+def test_fmi2_and_fmi3_me_derivatives_and_jacobians_agree(fmu3: str, fmu3s: str, fmu_file, model_description) -> None:
+    """20 random states and inputs: FMI 3.0 gives FMI 2.0's derivatives, event indicators and directional
+    derivatives, the adjoint derivatives are their transpose; WallMo3s.fmu gives WallMo3.fmu's, bit for bit."""
+    samples = _me_samples(20)
     m2 = FMU2Model(
         guid=model_description.guid, unzipDirectory=_unzip(str(fmu_file)), modelIdentifier="WallMo", instanceName="a"
-    )
-    m3 = FMU3Model(
-        guid=md3.instantiationToken, unzipDirectory=_unzip(fmu3), modelIdentifier="WallMo3", instanceName="b"
     )
     m2.instantiate()
     m2.setupExperiment(startTime=0.0)
@@ -126,68 +245,37 @@ def test_fmi2_and_fmi3_me_derivatives_and_jacobians_agree(fmu3: str, fmu_file, m
     m2.exitInitializationMode()
     m2.newDiscreteStates()
     m2.enterContinuousTimeMode()
-    m3.instantiate()
-    m3.enterInitializationMode(startTime=0.0)
-    m3.exitInitializationMode()
-    m3.updateDiscreteStates()
-    m3.enterContinuousTimeMode()
     vr2 = {v.name: v.valueReference for v in model_description.modelVariables}
-    vr3 = {v.name: v.valueReference for v in md3.modelVariables}
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        x = list(rng.uniform([-0.3, 0.6, -0.2, -1, -1, -1], [1.5, 1.3, 1.7, 1, 1, 1]))
-        tau = list(rng.uniform(-500, 500, 3))
-        t = float(rng.uniform(0, 1))
-        xc = (c_double * 6)(*x)
-        for m in (m2, m3):
-            m.setTime(t)
-            m.setContinuousStates(xc, 6)
-        m2.setReal([vr2[f"tau_cmd[{i}]"] for i in (1, 2, 3)], tau)
-        m3.setFloat64([vr3["tau_cmd"]], tau)
-        dx2, dx3, z2, z3 = (c_double * 6)(), (c_double * 6)(), (c_double * 12)(), (c_double * 12)()
+    arrays = _fmi3_me_results(fmu3, samples)
+    for (t, x, tau, seed, w), (dx3, z3, z3_vars, d3, wj) in zip(samples, arrays, strict=True):
+        m2.setTime(t)
+        m2.setContinuousStates((c_double * 6)(*x), 6)
+        m2.setReal(_refs(vr2, "tau_cmd"), tau)
+        dx2, z2 = (c_double * 6)(), (c_double * 12)()
         m2.getDerivatives(dx2, 6)
-        m3.getContinuousStateDerivatives(dx3, 6)
         m2.getEventIndicators(z2, 12)
-        m3.getEventIndicators(z3, 12)
-        np.testing.assert_allclose(list(dx3), list(dx2), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(list(z3), list(z2), rtol=0, atol=1e-12)
-        seed = list(rng.normal(size=9))
-        d2 = m2.getDirectionalDerivative(
-            [vr2[f"qdd[{i}]"] for i in (1, 2, 3)] + [vr2[f"tau_hold[{i}]"] for i in (1, 2, 3)],
-            [vr2[f"q[{i}]"] for i in (1, 2, 3)]
-            + [vr2[f"qd[{i}]"] for i in (1, 2, 3)]
-            + [vr2[f"tau_cmd[{i}]"] for i in (1, 2, 3)],
-            seed,
-        )
-        d3 = m3.getDirectionalDerivative(
-            [vr3["qdd"], vr3["tau_hold"]], [vr3["q"], vr3["qd"], vr3["tau_cmd"]], seed, nSensitivity=6
-        )
+        np.testing.assert_allclose(dx3, list(dx2), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(z3, list(z2), rtol=0, atol=1e-12)
+        assert z3_vars == z3
+        d2 = m2.getDirectionalDerivative(_refs(vr2, "qdd", "tau_hold"), _refs(vr2, "q", "qd", "tau_cmd"), seed)
         np.testing.assert_allclose(d3, d2, rtol=0, atol=1e-12)
         # adjoint: w^T (J v) == (w^T J) v
-        w = list(rng.normal(size=6))
-        wj = m3.getAdjointDerivative(
-            [vr3["qdd"], vr3["tau_hold"]], [vr3["q"], vr3["qd"], vr3["tau_cmd"]], w, nSensitivity=9
-        )
         assert np.dot(w, d3) == pytest.approx(np.dot(wj, seed), rel=1e-10, abs=1e-9)
-    for m in (m2, m3):
-        m.terminate()
-        m.freeInstance()
+    m2.terminate()
+    m2.freeInstance()
+    assert _fmi3_me_results(fmu3s, samples) == arrays
 
 
-def test_fmu_state_round_trip(fmu3: str) -> None:
-    md = read_model_description(fmu3)
-    s = FMU3Slave(guid=md.instantiationToken, unzipDirectory=_unzip(fmu3), modelIdentifier="WallMo3", instanceName="c")
-    s.instantiate()
-    s.enterInitializationMode(startTime=0.0)
-    s.exitInitializationMode()
-    vr = {v.name: v.valueReference for v in md.modelVariables}
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_fmu_state_round_trip(variant: str) -> None:
+    s, vr = _slave(str(fmu3_path(variant)), "c")
     s.doStep(0.0, 0.01)
     state = s.deserializeFMUState(s.serializeFMUState(s.getFMUState()))
     s.doStep(0.01, 0.05)
-    ahead = s.getFloat64([vr["q"]], nValues=3)
+    ahead = s.getFloat64(_refs(vr, "q"), nValues=3)
     s.setFMUState(state)
     s.doStep(0.01, 0.05)
-    assert s.getFloat64([vr["q"]], nValues=3) == ahead
+    assert s.getFloat64(_refs(vr, "q"), nValues=3) == ahead
     s.freeFMUState(state)
     s.terminate()
     s.freeInstance()

@@ -1,10 +1,12 @@
-"""One test per row of docs/fmi3.md: bad FMI 3.0 calls to WallMo3.
+"""One test per row of docs/fmi3.md: bad FMI 3.0 calls to WallMo3 and to WallMo3s (the FMU without arrays).
 
 Each bad call is made first in a forked child (the process must live), then here: the status is what FMI 3.0 asks,
 a message naming the problem reached logMessage (category logStatusError for an error, whatever
 fmi3SetDebugLogging says), and afterwards the instance is where the standard puts it: after fmi3Error progress and
 fmi3Terminate are refused, getters answer and fmi3Reset makes it usable again; a rejected instantiation returns
-NULL; a warning leaves the instance usable.
+NULL; a warning leaves the instance usable.  Every row runs on both FMUs ("arrays" and "scalar" in the test id),
+but for the rows about arrays; a call names q, tau_cmd, ... by :meth:`Library.refs`, which gives the one array
+reference on WallMo3 and the three element references on WallMo3s.
 """
 
 from __future__ import annotations
@@ -17,12 +19,13 @@ from ctypes import c_bool, c_char_p, c_double, c_size_t, c_void_p
 from dataclasses import dataclass
 
 import pytest
-from fmi3_raw import ERROR, OK, WARNING, Instance, Library, floats, fmu3_path, vrs
+from fmi3_raw import ERROR, OK, VARIANTS, WARNING, Instance, Library, floats, fmu3_path, vrs
 
 
 @pytest.fixture(scope="module")
-def lib() -> Library:
-    return Library(fmu3_path())
+def lib(request: pytest.FixtureRequest) -> Library:
+    """The FMU of the variant the test is parametrised with (fmi3_raw.VARIANTS), unpacked once per module."""
+    return Library(fmu3_path(request.param))
 
 
 @dataclass
@@ -35,11 +38,15 @@ class Outcome:
 
 Case = Callable[[Library], Outcome]
 CASES: dict[str, tuple[Case, str]] = {}
+ARRAYS_ONLY: set[str] = set()
+"""The rows about arrays, which WallMo3s has not."""
 
 
-def case(row: str, needle: str) -> Callable[[Case], Case]:
+def case(row: str, needle: str, arrays_only: bool = False) -> Callable[[Case], Case]:
     def register(f: Case) -> Case:
         CASES[row] = (f, needle)
+        if arrays_only:
+            ARRAYS_ONLY.add(row)
         return f
 
     return register
@@ -128,7 +135,7 @@ def _(lib):
 def _(lib):
     i = Instance(lib)
     out = (c_double * 3)()
-    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"]), 1, out, 3))
+    return _err(i, i.fmi3GetFloat64(*lib.refs("q"), out, 3))
 
 
 @case("EnterInitializationMode twice", "not allowed in state")
@@ -200,7 +207,7 @@ def _(lib):
 @case("NULL values", "is NULL")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, None, 3))
+    return _err(i, i.fmi3SetFloat64(*lib.refs("tau_cmd"), None, 3))
 
 
 @case("NULL FMUState pointer", "FMUState is NULL")
@@ -233,7 +240,7 @@ def _(lib):
     return _err(i, i.fmi3GetFloat64(vrs(9999), 1, (c_double * 1)(), 1))
 
 
-@case("value reference of an array element other than the first", "is not the value reference")
+@case("value reference of an array element other than the first", "is not the value reference", arrays_only=True)
 def _(lib):
     i = cs(lib)
     return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"] + 1), 1, (c_double * 1)(), 1))
@@ -242,13 +249,13 @@ def _(lib):
 @case("value reference of another type (Float64 to GetBoolean)", "not the value reference of a Boolean")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3GetBoolean(vrs(lib.vr["q"]), 1, (c_bool * 3)(), 3))
+    return _err(i, i.fmi3GetBoolean(*lib.refs("q"), (c_bool * 3)(), 3))
 
 
 @case("nValues not the size of the arrays", "stand for 3 values, not nValues = 2")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["q"]), 1, (c_double * 3)(), 2))
+    return _err(i, i.fmi3GetFloat64(*lib.refs("q"), (c_double * 3)(), 2))
 
 
 @case("a type the FMU has none of (GetInt32)", "the FMU has none")
@@ -269,7 +276,7 @@ def _(lib):
     return _err(
         i,
         i.fmi3GetDirectionalDerivative(
-            vrs(lib.vr["qdd"]), 1, vrs(lib.vr["m1"]), 1, floats(1.0), 1, (c_double * 3)(), 3
+            *lib.refs("qdd"), vrs(lib.vr["m1"]), 1, floats(1.0), 1, (c_double * 3)(), 3
         ),
     )
 
@@ -280,7 +287,7 @@ def _(lib):
     return _err(
         i,
         i.fmi3GetAdjointDerivative(
-            vrs(lib.vr["tau_cmd"]), 1, vrs(lib.vr["q"]), 1, floats(1, 1, 1), 3, (c_double * 3)(), 3
+            *lib.refs("tau_cmd"), *lib.refs("q"), floats(1, 1, 1), 3, (c_double * 3)(), 3
         ),
     )
 
@@ -289,13 +296,13 @@ def _(lib):
 @case("NaN input", "tau_cmd[1] = nan is not a finite number")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, floats(math.nan, 0, 0), 3))
+    return _err(i, i.fmi3SetFloat64(*lib.refs("tau_cmd"), floats(math.nan, 0, 0), 3))
 
 
 @case("Inf input", "tau_cmd[3] = inf is not a finite number")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["tau_cmd"]), 1, floats(0, 0, math.inf), 3))
+    return _err(i, i.fmi3SetFloat64(*lib.refs("tau_cmd"), floats(0, 0, math.inf), 3))
 
 
 @case("NaN continuous state", "is not a finite number")
@@ -332,7 +339,7 @@ def _(lib):
 @case("absurd parameter: q_min >= q_max", "invalid parameter")
 def _(lib):
     i = Instance(lib)
-    i.fmi3SetFloat64(vrs(lib.vr["q_min"]), 1, floats(2.0, 0.702, 0.0), 3)
+    i.fmi3SetFloat64(*lib.refs("q_min"), floats(2.0, 0.702, 0.0), 3)
     return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
 
 
@@ -352,7 +359,7 @@ def _(lib):
 @case("setting an output", "q[1] is not an input or a parameter")
 def _(lib):
     i = cs(lib)
-    return _err(i, i.fmi3SetFloat64(vrs(lib.vr["q"]), 1, floats(0, 0, 0), 3))
+    return _err(i, i.fmi3SetFloat64(*lib.refs("q"), floats(0, 0, 0), 3))
 
 
 # ---------------------------------------------------------------- doStep
@@ -460,7 +467,11 @@ def _(lib):
     return _err(i, i.fmi3GetClock(vrs(1), 1, (c_bool * 1)()))
 
 
-@pytest.mark.parametrize("row", list(CASES))
+@pytest.mark.parametrize(
+    ("lib", "row"),
+    [(variant, row) for variant in VARIANTS for row in CASES if variant == "arrays" or row not in ARRAYS_ONLY],
+    indirect=["lib"],
+)
 def test_bad_call(lib: Library, row: str) -> None:
     pid = os.fork()
     if pid == 0:  # the call in a child first: it must not take the process down
@@ -491,7 +502,7 @@ def test_bad_call(lib: Library, row: str) -> None:
     else:
         assert i.fmi3EnterContinuousTimeMode() == ERROR
     tau = (c_double * 3)()
-    assert i.fmi3GetFloat64(vrs(i.lib.vr["tau_cmd"]), 1, tau, 3) == OK
+    assert i.fmi3GetFloat64(*i.lib.refs("tau_cmd"), tau, 3) == OK
     assert i.fmi3Reset() == OK
     i.initialized()
     if i.cs:
@@ -515,6 +526,7 @@ def test_the_table_has_a_row_for_every_case() -> None:
     assert len(CASES) >= 30
 
 
+@pytest.mark.parametrize("lib", VARIANTS, indirect=True)
 def test_warning_resource_path_leaves_instance_usable(lib: Library) -> None:
     sink: list = []
     c, _cb = lib.instantiate_raw(True, resource=b"relative", sink=sink)

@@ -59,12 +59,17 @@ def test_cs_and_me_agree_through_fmpy(fmu_file: Path) -> None:
 
 @pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy compile needs cmake")
 @pytest.mark.parametrize(
-    ("fmi_version", "binary", "output"), [(2, "linux64/WallMo.so", "q[2]"), (3, "x86_64-linux/WallMo3.so", "q")]
-)
-def test_fmpy_compile_rebuilds_from_shipped_sources(fmi_version: int, binary: str, output: str, tmp_path: Path) -> None:
+    ("fmi_version", "scalar", "binary", "output"),
+    [(2, False, "linux64/WallMo.so", "q[2]"), (3, False, "x86_64-linux/WallMo3.so", "q"),
+     (3, True, "x86_64-linux/WallMo3s.so", "q[2]")],
+)  # fmt: skip
+def test_fmpy_compile_rebuilds_from_shipped_sources(
+    fmi_version: int, scalar: bool, binary: str, output: str, tmp_path: Path
+) -> None:
     """The sources inside each FMU build a working binary with fmpy's own build (all warnings as errors), which
-    simulates exactly as the shipped one."""
-    original = fmu_path(fmi_version)
+    simulates exactly as the shipped one (WallMo3s.fmu: built with the buildDescription's WM3_ARRAYS=0, without
+    which q[2] would be no variable)."""
+    original = fmu_path(fmi_version, scalar=scalar)
     copy = tmp_path / "rebuilt.fmu"
     with zipfile.ZipFile(original) as src, zipfile.ZipFile(copy, "w") as dst:
         for item in src.infolist():
@@ -81,11 +86,20 @@ def test_fmpy_compile_rebuilds_from_shipped_sources(fmi_version: int, binary: st
     assert rebuilt[ref.dtype.names[-1]][-1] == pytest.approx(ref[ref.dtype.names[-1]][-1], rel=1e-12)
 
 
-def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path) -> None:
+def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert wallmo(["fmu", "export", str(tmp_path)]) == 0
     assert (tmp_path / "WallMo.fmu").read_bytes() == fmu_file.read_bytes()
     # Bad input (a path that is neither a .fmu file nor a folder), not a usage error.
     assert wallmo(["fmu", "export", str(tmp_path / "wrong.zip")]) == 1
+    # The FMI 3.0 FMU without arrays; --scalar without --fmi-version 3 is a usage error.
+    assert wallmo(["fmu", "export", "--fmi-version", "3", "--scalar", str(tmp_path)]) == 0
+    assert (tmp_path / "WallMo3s.fmu").read_bytes() == fmu_path(3, scalar=True).read_bytes()
+    capsys.readouterr()
+    assert wallmo(["fmu", "export", "--scalar", str(tmp_path / "arm.fmu")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "wallmo fmu export: --scalar is for FMI 3.0 (--fmi-version 3); WallMo.fmu (FMI 2.0) has no arrays"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["WallMo.fmu", "WallMo3s.fmu"]
 
 
 def test_benchmark_runs() -> None:
@@ -104,11 +118,16 @@ def _parameters(md: ModelDescription) -> list:
 
 
 def test_every_parameter_has_a_range_that_holds_its_start(model_description: ModelDescription) -> None:
-    """Both model descriptions give every parameter a min and a max with min <= start <= max; an FMI 3.0 array has
-    one min and max for all its elements, the loosest of its FMI 2.0 elements'.  Nothing else has a range (the FMU
-    clamps tau_cmd to the actuator bounds: a command beyond them is physics, not an invalid input)."""
+    """Every model description gives every parameter a min and a max with min <= start <= max; an FMI 3.0 array has
+    one min and max for all its elements, the loosest of its FMI 2.0 elements'; the FMI 3.0 FMU without arrays has
+    the FMI 2.0 ones.  Nothing else has a range (the FMU clamps tau_cmd to the actuator bounds: a command beyond
+    them is physics, not an invalid input)."""
     md3 = read_model_description(str(fmu_path(3)))
-    for md in (model_description, md3):
+    md3s = read_model_description(str(fmu_path(3, scalar=True)))
+    assert [(v.name, v.min, v.max) for v in _parameters(md3s)] == [
+        (v.name, v.min, v.max) for v in _parameters(model_description)
+    ]
+    for md in (model_description, md3, md3s):
         for v in md.modelVariables:
             if v.causality != "parameter":
                 assert v.min is None and v.max is None, (md.fmiVersion, v.name)
@@ -124,12 +143,15 @@ def test_every_parameter_has_a_range_that_holds_its_start(model_description: Mod
         assert float(v.max) == max(float(e.max) for e in rows), v.name
 
 
-@pytest.mark.parametrize("fmi_version", [2, 3])
-def test_a_start_value_outside_its_range_is_refused(fmi_version: int, model_description: ModelDescription) -> None:
+@pytest.mark.parametrize(("fmi_version", "scalar"), [(2, False), (3, False), (3, True)])
+def test_a_start_value_outside_its_range_is_refused(
+    fmi_version: int, scalar: bool, model_description: ModelDescription
+) -> None:
     """For each parameter, one ulp below its min and one ulp above its max: the FMU refuses to initialise, and its
     message names the parameter, the value and the range as the FMI 2.0 model description gives it, with the unit
     (for FMI 3.0 too, whose arrays carry only the loosest bounds of their elements: the FMU checks each element
     against its own)."""
+    path = fmu_path(fmi_version, scalar=scalar)
     wrong = []
     for v in _parameters(model_description):
         unit = f" {v.unit}" if v.unit else ""
@@ -139,7 +161,7 @@ def test_a_start_value_outside_its_range_is_refused(fmi_version: int, model_desc
         )
         for value in (math.nextafter(float(v.min), -math.inf), math.nextafter(float(v.max), math.inf)):
             try:
-                Plant(fmi_version=fmi_version, parameters={v.name: value}).close()
+                Plant(path, parameters={v.name: value}).close()
             except FMUCallError as e:
                 found = pattern.search(str(e))
                 if not (found and float(found.group(1)) == value):

@@ -4,7 +4,8 @@ The shipped Lift scenario co-simulated through harness.master on FMI 2.0 and on 
 on FMI 3.0 the plant sets parameters by their FMI 2.0 names, takes every value reference from the FMI 3.0 model
 description (arrays by their base names), calls the library's fmi3 functions in the step loop with the same
 results as fmpy's FMU3Slave methods, and raises FMUCallError with the FMU's message.  ``wallmo fmu export
---fmi-version 3`` writes WallMo3.fmu, ``--fmi-version`` on run and compare chooses the FMU.
+--fmi-version 3`` writes WallMo3.fmu, ``--fmi-version`` on run and compare chooses the FMU.  The plant runs
+WallMo3s.fmu (FMI 3.0 without arrays) too, with the Lift recording of WallMo3.fmu bit for bit.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from harness.master import Recording, run_scenario
 from harness.plant import (
     BOOLEAN_OUTPUTS,
     FMU3_ENV,
+    FMU3S_ENV,
     INPUTS,
     REAL_OUTPUTS,
     TAU_HOLD,
@@ -50,6 +52,18 @@ def fmu3() -> Iterator[Path]:
         except FileNotFoundError:
             path = fmu3_path()
             mp.setenv(FMU3_ENV, str(path))
+        yield path
+
+
+@pytest.fixture(scope="module")
+def fmu3s() -> Iterator[Path]:
+    """WallMo3s.fmu, found as :func:`fmu3` finds WallMo3.fmu."""
+    with pytest.MonkeyPatch.context() as mp:
+        try:
+            path = fmu_path(3, scalar=True)
+        except FileNotFoundError:
+            path = fmu3_path("scalar")
+            mp.setenv(FMU3S_ENV, str(path))
         yield path
 
 
@@ -86,6 +100,52 @@ def test_lift_gives_the_same_recording_on_either_fmu(rule: str) -> None:
     assert largest <= LIFT_TOLERANCE
     sat = [rec2.data.shape[1] - 3 + j for j in range(3)]
     assert np.array_equal(rec2.data[:, sat], rec3.data[:, sat])
+
+
+def test_lift_on_the_fmu_without_arrays_gives_the_array_fmus_recording(fmu3s: Path) -> None:
+    """The closed loop of the shipped Lift scenario (20,000 steps, saturating) on WallMo3s.fmu through the
+    harness's plant: the Recording is WallMo3.fmu's, bit for bit."""
+    scenario = Scenario.load(shipped("lift"))
+    arrays = run_scenario(scenario, fmi_version=3)
+    with Plant(path=fmu3s) as plant:
+        assert plant.fmi_version == 3 and plant.model_description is plant.fmu_description
+        scalar = run_scenario(scenario, plant=plant)
+    assert scalar.data.shape == arrays.data.shape == (20000, arrays.data.shape[1])
+    assert np.array_equal(scalar.data, arrays.data)
+    assert np.array_equal(scalar.deviation, arrays.deviation)
+    assert np.array_equal(scalar.orientation_error, arrays.orientation_error)
+    sat = [arrays.data.shape[1] - 3 + j for j in range(3)]
+    assert arrays.data[:, sat].any(), "the Lift run should saturate a joint"
+
+
+def test_the_plant_on_the_fmu_without_arrays_calls_it_by_element(
+    fmu3s: Path, model_description: ModelDescription
+) -> None:
+    """On WallMo3s.fmu the plant's value references are the FMI 2.0 ones, one per value; parameters, outputs and
+    refusals are as on FMI 2.0."""
+    refs = {v.name: v.valueReference for v in model_description.modelVariables}
+    with Plant(path=fmu3s, parameters={"kf[2]": 3.5}) as p3s, Plant(fmi_version=2, parameters={"kf[2]": 3.5}) as p2:
+        calls = p3s.calls
+        assert list(calls.input_vr) == [refs[n] for n in INPUTS]
+        assert list(calls.real_vr) == [refs[n] for n in REAL_OUTPUTS]
+        assert list(calls.flag_vr) == [refs[n] for n in BOOLEAN_OUTPUTS]
+        assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (3, 15, 6)
+        assert p3s.get(["kf[1]", "kf[2]", "I3_33"]) == p2.get(["kf[1]", "kf[2]", "I3_33"])
+        for p in (p3s, p2):
+            p.set_tau_cmd(1500.0, 500.0, -3.0)
+            p.step(1e-3)
+        assert p3s.real[:] == p2.real[:] and p3s.flags[:] == [bool(f) for f in p2.flags]
+    with pytest.raises(FMUCallError, match=r"invalid parameter: q_min\[2\] = 6 is outside its range"):
+        Plant(path=fmu3s, parameters={"q_min[2]": 6.0})
+
+
+def test_fmu_path_finds_wallmo3s(fmu3s: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    assert fmu_path(3, scalar=True) == fmu3s and fmu3s.name == "WallMo3s.fmu"
+    monkeypatch.setenv(FMU3S_ENV, str(tmp_path / "nothing.fmu"))
+    with pytest.raises(FileNotFoundError, match=f"{FMU3S_ENV}=.*nothing.fmu is not a file"):
+        fmu_path(3, scalar=True)
+    with pytest.raises(ValueError, match="no FMI 2 FMU without arrays"):
+        fmu_path(2, scalar=True)
 
 
 def test_the_version_is_read_from_the_model_description(fmu3: Path, fmu_file: Path) -> None:
