@@ -181,8 +181,9 @@ if(WALLMO_TESTS AND NOT SKBUILD)
     target_compile_options(fuzz_replay${_suffix} PRIVATE ${WALLMO_WARNINGS})
     target_compile_definitions(fuzz_replay${_suffix} PRIVATE WM3_ARRAYS=${_arrays})
     target_link_libraries(fuzz_replay${_suffix} PRIVATE m)
-    add_test(NAME fuzz_regressions${_suffix} COMMAND fuzz_replay${_suffix} "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions"
-                                                                  "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/seeds")
+    add_test(NAME fuzz_regressions${_suffix}
+             COMMAND fuzz_replay${_suffix} "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions"
+                     "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/seeds")
   endforeach()
 endif()
 

@@ -2,7 +2,8 @@
  * (Model Exchange and Co-Simulation, no Event Mode in Co-Simulation), argument checks, logging through the
  * importer's logMessage, FMU state (de)serialisation, directional and adjoint derivatives.  Variables come from
  * the one table (variables.h) with the rows BASE[1..n] made FMI 3.0 arrays (variables3.c), or, built with
- * -DWM3_ARRAYS=0 (WallMo3s), every row a scalar of its FMI 2.0 name; the layout is all that differs.  Every rejected call
+ * -DWM3_ARRAYS=0 (WallMo3s), every row a scalar of its FMI 2.0 name: the layout and the instantiation token are
+ * all that differ (variables3.h).  Every rejected call
  * returns fmi3Error with a logged message and puts the instance into the error state, from which only
  * fmi3SetFMUState, fmi3Reset, fmi3FreeInstance and the getters (for diagnosis) lead on; nothing here aborts.
  * What FMI 2.0 does alike is the instance core, instance.c: this file has the FMI 3.0 signatures, argument

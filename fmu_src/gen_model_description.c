@@ -266,7 +266,8 @@ static int write_variables3(FILE *f) {
     if (layout3.arrays) {
         fprintf(f, "    <Float64 name=\"%s\" valueReference=\"%d\" %s description=\"%s\">\n      <Dimension "
                    "start=\"%d\"/>\n    </Float64>\n",
-                WM3_EVENT_INDICATORS_NAME, WM3_VR_EVENT_INDICATORS, z_attributes, WM3_EVENT_INDICATORS_DESCRIPTION, WM_NZ);
+                WM3_EVENT_INDICATORS_NAME, WM3_VR_EVENT_INDICATORS, z_attributes, WM3_EVENT_INDICATORS_DESCRIPTION,
+                WM_NZ);
     } else {
         for (unsigned k = 0; k < layout3.n_z; k++)
             fprintf(f, "    <Float64 name=\"%s[%u]\" valueReference=\"%u\" %s description=\"%s; element %u of %d\"/>\n",
