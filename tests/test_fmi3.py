@@ -182,6 +182,31 @@ def test_fmi2_and_fmi3_cs_agree(fmu3: str, fmu3s: str, fmu_file, model_descripti
     assert b[:, 9:12].any(), "some torques should saturate"
 
 
+def test_ecos_runs_the_fmu_without_arrays_as_the_array_fmu_runs(fmu3: str, fmu3s: str) -> None:
+    """ecos (ecospy), a co-simulation engine that reads FMI 3.0 arrays as scalars, on WallMo3s.fmu: the 200 random
+    torques of test_fmi2_and_fmi3_cs_agree, set by the FMI 2.0 names through ecos each step, give WallMo3.fmu's
+    states, applied torques and flags through fmpy bit for bit."""
+    from ecospy import EcosSimulation, EcosSimulationStructure
+
+    rng = np.random.default_rng(7)
+    taus = rng.uniform(-1.0, 1.0, size=(200, 3)) * np.array([1200.0, 4000.0, 450.0])
+    structure = EcosSimulationStructure()
+    structure.add_model("arm", fmu3s)
+    rows = []
+    with EcosSimulation(structure=structure, step_size=2e-3) as sim:
+        sim.init()
+        for tau in taus:
+            for i in range(3):
+                sim.set_real(f"arm::tau_cmd[{i + 1}]", float(tau[i]))
+            sim.step()
+            reals = [sim.get_real(f"arm::{n}[{i}]") for n in ("q", "qd", "tau") for i in (1, 2, 3)]
+            flags = [float(sim.get_bool(f"arm::{n}[{i}]")) for n in ("saturated", "at_limit") for i in (1, 2, 3)]
+            rows.append(reals + flags)
+        assert sim.get_time() == pytest.approx(0.4, abs=1e-12)
+        sim.terminate()
+    assert np.array_equal(np.array(rows), _fmi3_cs_run(fmu3, taus, 2e-3))
+
+
 def _me_samples(n: int) -> list[tuple[float, list[float], list[float], list[float], list[float]]]:
     """n random (t, states, tau_cmd, directional seed, adjoint seed)."""
     rng = np.random.default_rng(3)
