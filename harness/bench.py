@@ -7,11 +7,11 @@ since this machine's timings wander from run to run.
 The closed-loop figure (:func:`closed_loop`) is the whole of :func:`harness.master.simulate` on a shipped
 scenario (default: Lift at its step, 5e-5 s), divided by the number of communication steps; it includes the
 per-run set-up and the assembly of the Recording (path deviation too), not the loading of the FMU.  Its split is
-measured, not estimated: each repeat also replays the run's recorded commands into a fresh plant with exactly the
-loop's FMU calls (fmi2SetReal of tau_cmd, fmi2DoStep, fmi2GetReal and fmi2GetBoolean into the same kind of
-preallocated output buffers, each status checked) and nothing else.  That replay's time per step is the FMU
-share; the loop's time less the replay's, taken per repeat and then the median, is the Python share (the
-generator, primitive, operational-space control, PIDs, recording and loop overhead).  The replay drives the FMU
+measured, not estimated: each repeat also replays the run's recorded commands into a fresh plant through the
+loop's own FMU I/O, a :class:`harness.plant.Stepper` (set tau_cmd, doStep, get the Real outputs and the flags into
+its buffers, each status checked, the measured signals handed back) and nothing else.  That replay's time per step
+is the FMU share; the loop's time less the replay's, taken per repeat and then the median, is the Python share
+(the generator, primitive, operational-space control, PIDs, recording and loop overhead).  The replay drives the FMU
 along the very same trajectory (the report says whether its outputs equal the run's bit for bit), so the C model
 does the same work in both.
 
@@ -24,7 +24,6 @@ stages running slower between the FMU calls than alone (caches).
 
 from __future__ import annotations
 
-import ctypes
 import statistics
 import time
 from collections.abc import Callable
@@ -35,8 +34,8 @@ import numpy as np
 from .controllers import JointPIDs, operational_space
 from .generators import make_generator
 from .kinematics import Geometry
-from .master import COLUMNS, Control, Recording, output_buffers, scenario_inputs, simulate, tau_bounds
-from .plant import INPUTS, REAL_OUTPUTS, TAU, TAU_HOLD, Plant, fmi2Real
+from .master import Control, Recording, scenario_inputs, simulate, tau_bounds
+from .plant import INPUTS, REAL_OUTPUTS, Plant, Stepper
 from .scenario import Scenario, shipped
 
 __all__ = [
@@ -64,8 +63,7 @@ def internal_step_ns(h_int: float = 1e-5, span: float = 0.2, repeats: int = 7) -
     """Nanoseconds per internal Runge-Kutta step of the C model: one doStep over ``span`` seconds takes
     span / h_int substeps, so the Python call's own cost is spread over thousands of them."""
     with Plant(parameters={"h_int": h_int}) as plant:
-        hold = [plant.real[TAU_HOLD + i] for i in range(3)]
-        plant.set_tau_cmd(*hold)
+        plant.set_tau_cmd(*(plant.output(f"tau_hold[{i}]") for i in (1, 2, 3)))
         substeps = round(span / h_int)
         return _median_seconds(lambda: plant.step(span), repeats) / substeps * 1e9
 
@@ -75,8 +73,8 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
     ``fmi2*`` functions with prepared ctypes arrays, the raw C functions as Plant.set_tau_cmd and Plant.step call
     them).  Each step is one internal substep (h = h_int)."""
     with Plant() as plain, Plant() as wrapped, Plant() as raw:
-        hold = [raw.real[TAU_HOLD + i] for i in range(3)]
-        fmu = plain._fmu
+        hold = [raw.output(f"tau_hold[{i}]") for i in (1, 2, 3)]
+        fmu = plain.fmu
         in_vr = [plain.variables[n].valueReference for n in INPUTS]
         out_vr = [plain.variables[n].valueReference for n in REAL_OUTPUTS]
 
@@ -89,8 +87,8 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
                 fmu.getReal(out_vr)
             plain.time = t
 
-        w = wrapped._fmu
-        c, calls = w.component, wrapped.calls
+        w = wrapped.fmu
+        c, input_refs, real_refs, flag_refs = w.component, wrapped.input_refs, wrapped.real_refs, wrapped.flag_refs
         set_real, do_step, get_real, get_boolean = w.fmi2SetReal, w.fmi2DoStep, w.fmi2GetReal, w.fmi2GetBoolean
         tau, real, flags = wrapped.tau_cmd, wrapped.real, wrapped.flags
 
@@ -98,11 +96,11 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
             t = wrapped.time
             for _ in range(steps):
                 tau[0], tau[1], tau[2] = hold
-                set_real(c, calls.input_vr, 3, tau)
+                set_real(c, input_refs, 3, tau)
                 do_step(c, t, h, 1)
                 t += h
-                get_real(c, calls.real_vr, len(REAL_OUTPUTS), real)
-                get_boolean(c, calls.flag_vr, len(flags), flags)
+                get_real(c, real_refs, len(REAL_OUTPUTS), real)
+                get_boolean(c, flag_refs, len(flags), flags)
             wrapped.time = t
 
         def with_raw_calls() -> None:
@@ -141,33 +139,15 @@ class ClosedLoop:
         return self.h / (self.total_us * 1e-6)
 
 
-def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], h: float) -> ctypes.Array:
-    """The loop's FMU calls alone (as master.simulate makes them), with recorded commands; returns the outputs
-    buffer (row k: the real outputs after k steps)."""
-    n = len(commands)
-    outs, flg = output_buffers(plant, n)
-    comp, set_real, do_step, get_real, get_boolean, input_vr, n_in, real_vr, n_r, flag_vr, n_f, check = plant.calls
-    tau_cmd = plant.tau_cmd
-    c_time, c_h = fmi2Real(), fmi2Real(h)
-    t = plant.time
-    for k in range(n):
-        tau_cmd[0], tau_cmd[1], tau_cmd[2] = commands[k]
-        status = set_real(comp, input_vr, n_in, tau_cmd)
-        if status:
-            check(status, "fmi2SetReal")
-        c_time.value = t
-        status = do_step(comp, c_time, c_h, 1)
-        if status:
-            check(status, "fmi2DoStep")
-        t += h
-        status = get_real(comp, real_vr, n_r, outs[k + 1])
-        if status:
-            check(status, "fmi2GetReal")
-        status = get_boolean(comp, flag_vr, n_f, flg[k + 1])
-        if status:
-            check(status, "fmi2GetBoolean")
-    plant.time = t
-    return outs
+def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], h: float) -> Stepper:
+    """The loop's FMU I/O alone (the :class:`harness.plant.Stepper` that master.simulate steps), with recorded
+    commands; returns the stepper, its history the outputs after each step."""
+    stepper = Stepper(plant, len(commands), h)
+    advance = stepper.advance
+    for u in commands:
+        advance(u)
+    stepper.sync()
+    return stepper
 
 
 def closed_loop(
@@ -196,17 +176,17 @@ def closed_loop(
         commands = list(zip(rec["tau_cmd1"].tolist(), rec["tau_cmd2"].tolist(), rec["tau_cmd3"].tolist(), strict=True))
         with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
             t0 = time.perf_counter()
-            outs = _replay_fmu_calls(plant, commands, h)
+            replay = _replay_fmu_calls(plant, commands, h)
             fmu = time.perf_counter() - t0
-        replayed = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
-        measured = rec.data[:, [COLUMNS.index(c) for c in ("q1", "q2", "q3", "qd1", "qd2", "qd3")]]
-        identical = identical and bool(np.array_equal(replayed[:n, :6], measured))
+        for name in (*(f"q{i}" for i in (1, 2, 3)), *(f"qd{i}" for i in (1, 2, 3))):
+            output = f"{name[:-1]}[{name[-1]}]"
+            identical = identical and bool(np.array_equal(replay.history(output)[:n], rec[name]))
         if rep > 0:  # the first pair warms up caches and allocators
             loop_s.append(loop)
             fmu_s.append(fmu)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
-        at_rest = (bool(plant.flags[0]), bool(plant.flags[1]), bool(plant.flags[2]))
-        tau0 = (plant.real[TAU], plant.real[TAU + 1], plant.real[TAU + 2])
+        at_rest = tuple(bool(plant.output(f"saturated[{i}]")) for i in (1, 2, 3))
+        tau0 = tuple(plant.output(f"tau[{i}]") for i in (1, 2, 3))
         split = python_split(plant, control, rec, h, at_rest, tau0, repeats)
     per_step = 1e6 / n
     return ClosedLoop(
@@ -298,11 +278,11 @@ def python_split(
         for k in range(len(rec)):
             operational_space(geom, q[k], pose[k], x_ref[k], xd_ref[k], P)
 
-    r0 = plant.real
-    lo, hi = tau_bounds(plant)
+    u0 = (plant.output("tau_hold[1]"), plant.output("tau_hold[2]"), plant.output("tau_hold[3]"))
+    lo, hi = bounds
 
     def pids() -> None:
-        update = JointPIDs(control.gains, h, (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2]), lo, hi).update
+        update = JointPIDs(control.gains, h, u0, lo, hi).update
         for (w1, w2, w3), (v1, v2, v3) in zip(qd_ref, qd, strict=True):
             update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
 

@@ -17,7 +17,6 @@ the tool pose the arm has then.
 from __future__ import annotations
 
 import csv
-import ctypes
 import math
 import os
 import sys
@@ -25,16 +24,17 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from .controllers import JointPIDs, PIDGains, operational_space
+from .controllers import JointPIDs, PIDGains, Triple, operational_space
 from .deviation import path_deviation
 from .files import replacing
 from .generators import Edge, Rule, make_generator
 from .joystick import MODES
 from .kinematics import JOINT_UNITS, Geometry
-from .plant import POSE, QD, TAU, TAU_HOLD, Plant, Q, fmi2Real
+from .plant import Measured, Plant, Stepper
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
 from .schedule import GainSchedule, ScheduledPIDs
@@ -235,16 +235,6 @@ def tau_bounds(plant: Plant) -> tuple[tuple[float, float, float], tuple[float, f
     return (lo[0], lo[1], lo[2]), (hi[0], hi[1], hi[2])
 
 
-def output_buffers(plant: Plant, n: int) -> tuple[ctypes.Array, ctypes.Array]:
-    """Buffers for n steps' outputs, laid out as ``plant.real`` and ``plant.flags``: row j holds those after j steps,
-    row 0 the plant's current ones."""
-    outs = (fmi2Real * len(plant.real) * (n + 1))()
-    flg = (plant.flags._type_ * len(plant.flags) * (n + 1))()
-    ctypes.memmove(outs, plant.real, ctypes.sizeof(plant.real))
-    ctypes.memmove(flg, plant.flags, ctypes.sizeof(plant.flags))
-    return outs, flg
-
-
 def simulate(
     plant: Plant,
     control: Control,
@@ -261,16 +251,16 @@ def simulate(
     ``on_step(k)`` is called after step k with the plant's ``time``, ``real`` and ``flags`` brought up to date;
     without it (and without progress or realtime) the loop leaves them alone until the end of the run.
 
-    The loop is the hot path of the co-simulation, written for speed with the same arithmetic as the plain
-    version (tests/test_master.py checks the Recording bit for bit against one):
+    The loop is the hot path of the co-simulation, written for speed with the same arithmetic as its
+    specification, :func:`harness.reference.simulate` (tests/test_master.py checks the Recording bit for bit
+    against it on every shipped scenario):
 
-    * the FMU's C functions are called directly with prepared ctypes arguments (Plant.calls);
-    * fmi2GetReal and fmi2GetBoolean write each step's outputs straight into row k + 1 of two preallocated ctypes
-      buffers, so the measured signals (row k: the outputs at t_k; applied tau and flags: those after step k) are
-      recorded without any Python work and copied into the Recording's columns by numpy at the end;
+    * the FMU I/O is a :class:`harness.plant.Stepper`: it calls the FMU's C functions with prepared ctypes
+      arguments and leaves each step's outputs in a preallocated buffer, so the measured signals are recorded
+      without any Python work and copied into the Recording's columns by numpy at the end;
     * the controller's own signals (s, sd, i*, x_ref, qd_ref, tau_cmd) are appended to one flat list, time,
       mode and alpha are filled in by numpy at the end;
-    * a mode switch ends an inner loop, so the per-step body does not test for one;
+    * a mode switch ends an inner loop (:func:`_segment`), so the per-step body does not test for one;
     * everything the body uses is bound to a local.
     """
     n = len(alpha)
@@ -279,138 +269,127 @@ def simulate(
     if not (h > 0.0 and math.isfinite(h)):
         raise ValueError(f"communication step h = {h!r} must be a positive number")
     geom = Geometry.from_model_description(plant.model_description)
-    r0 = plant.real
-    lo, hi = tau_bounds(plant)
-    u0 = (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2])
-    # A schedule's PIDs also take the measured q (ScheduledPIDs.step); fixed gains keep JointPIDs.update.
-    if isinstance(control.gains, GainSchedule):
-        spid = ScheduledPIDs(control.gains, h, (r0[Q], r0[Q + 1], r0[Q + 2]), u0, lo, hi)
-        pid, pid_step = spid, spid.step
-    else:
-        pid, pid_step = JointPIDs(control.gains, h, u0, lo, hi), None
-    scheduled = pid_step is not None
-    P = tuple(control.P)
+    bounds = tau_bounds(plant)
+    pids = _pids(plant, control.gains, h, bounds)
     alphas: list[float] = np.asarray(alpha, dtype=float).tolist()
-    # One primitive per run of equal modes: (start, stop, mode) of each.
-    mode_arr = np.asarray(modes)
-    starts = [0, *(np.flatnonzero(mode_arr[1:] != mode_arr[:-1]) + 1).tolist()] if n else []
-    runs = [(a, b, int(mode_arr[a])) for a, b in zip(starts, [*starts[1:], n][: len(starts)], strict=True)]
-
-    outs, flg = output_buffers(plant, n)
+    runs = _mode_runs(np.asarray(modes))
+    stepper = Stepper(plant, n, h)
     trace: list[float] = []  # per step: s, sd, i*, x_ref (3), qd_ref (3), tau_cmd (3)
-    record = trace.extend
-
-    comp, set_real, do_step, get_real, get_boolean, input_vr, n_in, real_vr, n_r, flag_vr, n_f, check = plant.calls
-    tau_cmd = plant.tau_cmd
-    c_time, c_h = fmi2Real(), fmi2Real(h)
-    pid_update = pid.update
-    path_range = control.path_range
-
     bar = Progress(n, progress)
-    every = bar.every
-    slow = progress or realtime or on_step is not None
-    wall0 = time.perf_counter()
-    t0 = t = plant.time
+    pace = _pace(stepper, bar, h, realtime, on_step) if progress or realtime or on_step is not None else None
+    t0 = plant.time
     segments: list[PrimitiveRun] = []
-    done = 0  # steps completed, for the plant's state if the loop stops early
+    measured = stepper.measured()
     try:
         for start, stop, mode in runs:
             name = MODES[mode]
-            r = outs[start]
-            prim = make_primitive(name, geom, (r[POSE], r[POSE + 1], r[POSE + 2]))
-            gen = make_generator(control.rule, prim, control.s_bar[name], h, path_range(len(segments)), (lo, hi))
-            gen_step = gen.step
+            prim = make_primitive(name, geom, measured[3])
+            gen = make_generator(control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)), bounds)
             segments.append(PrimitiveRun(name, start, stop, prim, gen))
-            beta, dbeta_ds = prim.beta, prim.dbeta_ds
-            f = flg[start]
-            for k in range(start, stop):
-                # The outputs at t_k (offsets Q = 0, QD = 3, TAU = 6, POSE = 12 of REAL_OUTPUTS; checked at import): tau
-                # is the effort applied over the last step.
-                q = (r[0], r[1], r[2])
-                v1 = r[3]
-                v2 = r[4]
-                v3 = r[5]
-                qd = (v1, v2, v3)
-                pose = (r[12], r[13], r[14])
-                path = gen_step(alphas[k], q, qd, (f[0], f[1], f[2]), (r[6], r[7], r[8]))
-                s, sd, _ = path
-                x_ref = beta(s)
-                b1, b2, b3 = dbeta_ds(s)
-                qd_ref = operational_space(geom, q, pose, x_ref, (b1 * sd, b2 * sd, b3 * sd), P)
-                w1, w2, w3 = qd_ref
-                if scheduled:
-                    u = pid_step(r[0], r[1], r[2], w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
-                else:
-                    u = pid_update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
-                tau_cmd[0], tau_cmd[1], tau_cmd[2] = u
-                status = set_real(comp, input_vr, n_in, tau_cmd)
-                if status:
-                    check(status, "fmi2SetReal")
-                c_time.value = t
-                status = do_step(comp, c_time, c_h, 1)
-                if status:
-                    check(status, "fmi2DoStep")
-                t += h
-                r = outs[k + 1]
-                f = flg[k + 1]
-                status = get_real(comp, real_vr, n_r, r)
-                if status:
-                    check(status, "fmi2GetReal")
-                status = get_boolean(comp, flag_vr, n_f, f)
-                if status:
-                    check(status, "fmi2GetBoolean")
-                record(path)
-                record(x_ref)
-                record(qd_ref)
-                record(u)
-                done = k + 1
-                if slow:
-                    _sync(plant, r, f, t)
-                    if progress and k % every == 0:
-                        bar.update(k)
-                    if realtime and k % 64 == 0:
-                        ahead = (k + 1) * h - (time.perf_counter() - wall0)
-                        if ahead > 0.0:
-                            time.sleep(ahead)
-                    if on_step is not None:
-                        on_step(k)
+            loop = _Loop(stepper.advance, gen.step, prim, geom, tuple(control.P), pids, trace.extend, pace)
+            measured = _segment(loop, measured, alphas, start, stop)
     finally:
-        _sync(plant, outs[done], flg[done], t)
+        stepper.sync()
     bar.update(n)
-    data, end = _assemble(n, t0, h, alphas, runs, trace, outs, flg)
+    data, end = _assemble(stepper, t0, h, alphas, runs, trace)
     return Recording(data, segments, end)
 
 
-if (Q, QD, TAU, POSE) != (0, 3, 6, 12):  # simulate's loop indexes the outputs with these offsets written out
-    raise ImportError(
-        f"harness.plant's output layout changed (Q, QD, TAU, POSE = {Q}, {QD}, {TAU}, {POSE}); update simulate"
-    )
+def _mode_runs(modes: np.ndarray) -> list[tuple[int, int, int]]:
+    """(start, stop, mode) of each run of equal modes: one primitive each."""
+    n = len(modes)
+    starts = [0, *(np.flatnonzero(modes[1:] != modes[:-1]) + 1).tolist()] if n else []
+    return [(a, b, int(modes[a])) for a, b in zip(starts, [*starts[1:], n][: len(starts)], strict=True)]
+
+
+def _pids(
+    plant: Plant, gains: PIDGains | GainSchedule, h: float, bounds: tuple[Triple, Triple]
+) -> tuple[Callable[..., Triple], bool]:
+    """The PIDs' step function, started at the holding torque, and whether it takes the measured q first (a
+    schedule's PIDs, ScheduledPIDs.step) or not (fixed gains, JointPIDs.update)."""
+    u0 = (plant.output("tau_hold[1]"), plant.output("tau_hold[2]"), plant.output("tau_hold[3]"))
+    lo, hi = bounds
+    if isinstance(gains, GainSchedule):
+        q0 = (plant.output("q[1]"), plant.output("q[2]"), plant.output("q[3]"))
+        return ScheduledPIDs(gains, h, q0, u0, lo, hi).step, True
+    return JointPIDs(gains, h, u0, lo, hi).update, False
+
+
+def _pace(
+    stepper: Stepper, bar: Progress, h: float, realtime: bool, on_step: Callable[[int], None] | None
+) -> Callable[[int], None]:
+    """What the loop does after step k when someone watches: the plant brought up to date, the progress bar,
+    the real-time pace (a sleep every 64 steps while ahead of the wall clock), ``on_step``."""
+    wall0 = time.perf_counter()
+    every = bar.every
+
+    def pace(k: int) -> None:
+        stepper.sync()
+        if bar.enabled and k % every == 0:
+            bar.update(k)
+        if realtime and k % 64 == 0:
+            ahead = (k + 1) * h - (time.perf_counter() - wall0)
+            if ahead > 0.0:
+                time.sleep(ahead)
+        if on_step is not None:
+            on_step(k)
+
+    return pace
+
+
+class _Loop(NamedTuple):
+    """What one segment's loop runs: the plant's step, the generator's, the primitive, the operational-space
+    law's geometry and gain, the PIDs (and whether they take q), the recorder and the pace (None: nobody
+    watches)."""
+
+    advance: Callable[[Triple], Measured]
+    generator: Callable[..., tuple[float, float, int]]
+    primitive: Primitive
+    geom: Geometry
+    P: tuple[float, ...]
+    pids: tuple[Callable[..., Triple], bool]
+    record: Callable[[Sequence[float]], None]
+    pace: Callable[[int], None] | None
+
+
+def _segment(loop: _Loop, measured: Measured, alphas: list[float], start: int, stop: int) -> Measured:
+    """Steps start .. stop - 1 with one primitive (the body of :func:`simulate`); returns the last measurement."""
+    advance, gen_step, prim, geom, P, (pid, scheduled), record, pace = loop
+    beta, dbeta_ds = prim.beta, prim.dbeta_ds
+    q, qd, tau, pose, sat = measured
+    for k in range(start, stop):
+        # The outputs at t_k: tau is the effort applied over the last step, sat the flags of its command.
+        path = gen_step(alphas[k], q, qd, sat, tau)
+        s, sd, _ = path
+        x_ref = beta(s)
+        b1, b2, b3 = dbeta_ds(s)
+        qd_ref = operational_space(geom, q, pose, x_ref, (b1 * sd, b2 * sd, b3 * sd), P)
+        w1, w2, w3 = qd_ref
+        v1, v2, v3 = qd
+        if scheduled:
+            u = pid(q[0], q[1], q[2], w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+        else:
+            u = pid(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+        q, qd, tau, pose, sat = advance(u)
+        record(path)
+        record(x_ref)
+        record(qd_ref)
+        record(u)
+        if pace is not None:
+            pace(k)
+    return q, qd, tau, pose, sat
+
 
 _N_TRACE = 12
 """Values the loop records per step (s, sd, i*, x_ref, qd_ref, tau_cmd)."""
 
 
-def _sync(plant: Plant, real: ctypes.Array, flags: ctypes.Array, t: float) -> None:
-    """Bring the plant's ``real``, ``flags`` and ``time`` up to the outputs the loop has read."""
-    ctypes.memmove(plant.real, real, ctypes.sizeof(plant.real))
-    ctypes.memmove(plant.flags, flags, ctypes.sizeof(plant.flags))
-    plant.time = t
-
-
 def _assemble(
-    n: int,
-    t0: float,
-    h: float,
-    alphas: list[float],
-    runs: list[tuple[int, int, int]],
-    trace: list[float],
-    outs: ctypes.Array,
-    flg: ctypes.Array,
+    stepper: Stepper, t0: float, h: float, alphas: list[float], runs: list[tuple[int, int, int]], trace: list[float]
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """The Recording's data, one row of COLUMNS per step, and its end row, from what the loop left in its
-    buffers."""
-    out = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
-    flags = np.frombuffer(flg, dtype=np.dtype(f"i{ctypes.sizeof(flg._type_._type_)}")).reshape(n + 1, -1)
+    """The Recording's data, one row of COLUMNS per step, and its end row, from what the loop recorded and the
+    stepper's output history."""
+    n = len(alphas)
     tr = np.array(trace, dtype=np.float64).reshape(n, _N_TRACE)
     data = np.empty((n, len(COLUMNS)))
     c = _COL
@@ -418,27 +397,33 @@ def _assemble(
     for start, stop, mode in runs:
         data[start:stop, c["mode"]] = mode
     data[:, c["alpha"]] = alphas
-    for j, name in enumerate(("s", "sd", "i_star", "x_ref", "y_ref", "theta_ref")):
+    for j, name in enumerate(_TRACED):
         data[:, c[name]] = tr[:, j]
-    for j, name in enumerate(("qd_ref1", "qd_ref2", "qd_ref3", "tau_cmd1", "tau_cmd2", "tau_cmd3")):
-        data[:, c[name]] = tr[:, 6 + j]
-    for j, name in enumerate(("x", "y", "theta")):
-        data[:, c[name]] = out[:n, POSE + j]
-    for j in range(3):
-        data[:, c[f"q{j + 1}"]] = out[:n, Q + j]
-        data[:, c[f"qd{j + 1}"]] = out[:n, QD + j]
-        data[:, c[f"tau{j + 1}"]] = out[1:, TAU + j]  # applied over step k: read after it
-        data[:, c[f"sat{j + 1}"]] = flags[1:, j]
+    measured = {column: stepper.history(output) for column, output in _MEASURED.items()}
+    for column, values in measured.items():
+        # the applied efforts and the flags of step k are read after it; the rest at t_k
+        data[:, c[column]] = values[1:] if column in _AFTER_STEP else values[:n]
     if n == 0:
         return data, None
     end = data[-1].copy()
     end[c["t"]] = t0 + n * h
-    for j, name in enumerate(("x", "y", "theta")):
-        end[c[name]] = out[n, POSE + j]
-    for j in range(3):
-        end[c[f"q{j + 1}"]] = out[n, Q + j]
-        end[c[f"qd{j + 1}"]] = out[n, QD + j]
+    for column, values in measured.items():
+        if column not in _AFTER_STEP:
+            end[c[column]] = values[n]
     return data, end
+
+
+_TRACED = ("s", "sd", "i_star", "x_ref", "y_ref", "theta_ref", "qd_ref1", "qd_ref2", "qd_ref3",
+           "tau_cmd1", "tau_cmd2", "tau_cmd3")  # fmt: skip
+"""The columns of the loop's trace, in its order."""
+_MEASURED = {
+    "x": "x", "y": "y", "theta": "theta",
+    **{f"{name}{i}": f"{output}[{i}]" for i in (1, 2, 3)
+       for name, output in (("q", "q"), ("qd", "qd"), ("tau", "tau"), ("sat", "saturated"))},
+}  # fmt: skip
+"""The recorded columns that are FMU outputs, and the output each is."""
+_AFTER_STEP = {"tau1", "tau2", "tau3", "sat1", "sat2", "sat3"}
+"""Measured columns of row k read after step k: the effort applied over it and the flags of its command."""
 
 
 def scenario_inputs(

@@ -9,30 +9,34 @@ each mapped to the array that holds it and its position there.  For FMI 2.0 the 
 Every value reference comes from the FMU's modelDescription.xml, looked up by variable name (for FMI 3.0 the
 array's); the names are the FMU's interface (fmu_src/variables.h, fmu_src/variables3.c).
 
-The step loop's four calls go straight to the shared library with prepared ctypes arguments (:class:`StepCalls`):
-fmpy's ``fmi2*``/``fmi3*`` methods are Python wrappers that look the function up, convert every argument through
-``argtypes`` and check the status, which costs more than the C model's step itself.  Their status is checked here
-instead (:meth:`Plant.check`).  For FMI 2.0 the StepCalls functions are the library's fmi2SetReal, fmi2DoStep,
-fmi2GetReal and fmi2GetBoolean themselves.  For FMI 3.0 they are small closures with the same signatures that call
-the library's fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with prepared ctypes arguments (the
-value counts, doStep's output flags) and check the status under the FMI 3.0 name; a loop written for FMI 2.0
-(harness.master.simulate) runs unchanged on either, its flag buffers of the version's Boolean type
-(Plant.flags' element type: fmi2Boolean, a C int, or fmi3Boolean, a C bool).
+The step loop's four calls (set the commands, doStep, get the Real outputs, get the flags) go straight to the
+shared library with prepared ctypes arguments: fmpy's ``fmi2*``/``fmi3*`` methods are Python wrappers that look the
+function up, convert every argument through ``argtypes`` and check the status, which costs more than the C model's
+step itself.  :class:`Stepper` is the one home of that fast I/O: it owns a run's output buffers, makes the four
+calls, checks their status under the FMU's own FMI version's names and hands the step loop the measured signals by
+name (q, qd, applied tau, pose, saturation flags).  For FMI 2.0 the calls are the library's fmi2SetReal,
+fmi2DoStep, fmi2GetReal and fmi2GetBoolean themselves (their leading arguments bound with functools.partial); for
+FMI 3.0 small closures that call fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with the value
+counts and doStep's output flags.  :meth:`Plant.set_inputs`, :meth:`Plant.do_step` and :meth:`Plant.outputs` are
+the plain path through fmpy's own list-taking methods, for the specification loop (harness.reference).
 """
 
 from __future__ import annotations
 
 import copy
 import ctypes
+import math
 import os
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from importlib import resources
 from pathlib import Path
 from types import TracebackType
 from typing import Any, ClassVar, NamedTuple, NoReturn
 
+import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (
@@ -63,9 +67,10 @@ __all__ = [
     "WARNING",
     "Element",
     "FMUCallError",
+    "Measured",
     "Plant",
     "Q",
-    "StepCalls",
+    "Stepper",
     "element_view",
     "fmi2Real",
     "fmi_major",
@@ -100,8 +105,10 @@ REAL_OUTPUTS = (
 BOOLEAN_OUTPUTS = (*(f"saturated[{i}]" for i in range(1, 4)), *(f"at_limit[{i}]" for i in range(1, 4)))
 """The Boolean outputs in the order of Plant.flags."""
 
-# Offsets into Plant.real, for the step loop.
+# Offsets into Plant.real (a Stepper reads its outputs by name).
 Q, QD, TAU, TAU_HOLD, POSE = 0, 3, 6, 9, 12
+_REAL_INDEX = {name: k for k, name in enumerate(REAL_OUTPUTS)}
+_FLAG_INDEX = {name: k for k, name in enumerate(BOOLEAN_OUTPUTS)}
 
 
 def fmu_path(fmi_version: int = 2) -> Path:
@@ -197,35 +204,19 @@ WARNING = 1
 """fmi2Warning / fmi3Warning: the highest status that is not an error (fmpy's rule too)."""
 
 
-class StepCalls(NamedTuple):
-    """The raw C functions of one FMU instance and their prepared arguments, for a step loop that calls them
-    itself: ``set_real(component, input_vr, n_inputs, values)``, ``do_step(component, time, h, 1)`` (time and h
-    as :data:`fmi2Real` objects), ``get_real(component, real_vr, n_real, values)`` and ``get_boolean(component,
-    flag_vr, n_flags, values)``, ``values`` laid out (and typed) as Plant.tau_cmd, Plant.real and Plant.flags.
-    Each returns the status as an int; pass a nonzero one to ``check``.  Step loops unpack the fields in their
-    order (master.simulate, bench), so keep it.
+class _IO(NamedTuple):
+    """The raw C calls of one instance, their leading arguments bound: ``put(values)`` sets the commands (laid out
+    and typed as Plant.tau_cmd), ``step(time, h, 1)`` is doStep (time and h as :data:`fmi2Real` objects),
+    ``get_real(values)`` and ``get_flags(values)`` read the outputs into arrays laid out (and typed) as Plant.real
+    and Plant.flags.  Each returns the FMI status as an int, checked by the caller under ``names``.  No
+    ``argtypes``: every argument is already a ctypes object, which is what makes them cheap.  Valid while the
+    plant is open."""
 
-    ``n_inputs``, ``n_real`` and ``n_flags`` count value references: for FMI 2.0 one per value (3, 15, 6), for
-    FMI 3.0 one per variable, an array being one (tau_cmd; q, qd, tau, tau_hold, x, y, theta; saturated,
-    at_limit: 1, 7, 2).  The FMI 3.0 functions supply the value counts themselves and check their status (an
-    error raises FMUCallError naming the fmi3 function).
-
-    The functions have no ``argtypes``: every argument must already be a ctypes object (or an int), which is what
-    makes them cheap.  They are only valid while the plant is open.
-    """
-
-    component: ctypes.c_void_p
-    set_real: Callable[..., int]
-    do_step: Callable[..., int]
+    put: Callable[..., int]
+    step: Callable[..., int]
     get_real: Callable[..., int]
-    get_boolean: Callable[..., int]
-    input_vr: ctypes.Array
-    n_inputs: ctypes.c_size_t
-    real_vr: ctypes.Array
-    n_real: ctypes.c_size_t
-    flag_vr: ctypes.Array
-    n_flags: ctypes.c_size_t
-    check: Callable[[int, str], None]
+    get_flags: Callable[..., int]
+    names: tuple[str, str, str, str]
 
 
 def _format_message(status: int, category: bytes, message: str) -> str:
@@ -292,12 +283,18 @@ class _Interface:
         """Set the Real / Float64 variables ``refs`` (every value of each)."""
         raise NotImplementedError
 
-    def step_functions(
-        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
-        fail: Callable[[str], NoReturn],
-    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
-        """set_real, do_step, get_real and get_boolean with the signatures of :class:`StepCalls`; ``n_values``
-        counts the values of inputs, Real outputs and flags."""
+    def get_boolean(self, fmu: Any, refs: list[int], n_values: int) -> list[bool]:
+        """The ``n_values`` Boolean values of the variables ``refs``."""
+        raise NotImplementedError
+
+    def do_step(self, fmu: Any, time: float, h: float) -> None:
+        """fmpy's doStep from ``time`` over h."""
+        fmu.doStep(time, h)
+
+    def bind(self, dll: ctypes.CDLL, component: int, refs: tuple[ctypes.Array, ctypes.Array, ctypes.Array],
+             n_values: tuple[int, int, int], fail: Callable[[str], NoReturn]) -> _IO:  # fmt: skip
+        """The :class:`_IO` of an instance: ``refs`` the value references of inputs, Real outputs and flags,
+        ``n_values`` the values they hold."""
         raise NotImplementedError
 
 
@@ -334,13 +331,23 @@ class _FMI2(_Interface):
     def set_float(self, fmu: FMU2Slave, refs: list[int], values: list[float]) -> None:
         fmu.setReal(refs, values)
 
-    def step_functions(
-        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
-        fail: Callable[[str], NoReturn],
-    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
+    def get_boolean(self, fmu: FMU2Slave, refs: list[int], n_values: int) -> list[bool]:
+        return list(fmu.getBoolean(refs))
+
+    def bind(self, dll: ctypes.CDLL, component: int, refs: tuple[ctypes.Array, ctypes.Array, ctypes.Array],
+             n_values: tuple[int, int, int], fail: Callable[[str], NoReturn]) -> _IO:  # fmt: skip
         # Fresh function pointers (dll[name], not dll.name: fmpy has set argtypes on those and keeps using them).
         set_real, do_step, get_real, get_boolean = (dll[name] for name in self.functions)
-        return set_real, do_step, get_real, get_boolean
+        c = ctypes.c_void_p(component)
+        (in_vr, real_vr, flag_vr) = refs
+        n_in, n_real, n_flags = (ctypes.c_size_t(len(r)) for r in refs)
+        return _IO(
+            put=partial(set_real, c, in_vr, n_in),
+            step=partial(do_step, c),
+            get_real=partial(get_real, c, real_vr, n_real),
+            get_flags=partial(get_boolean, c, flag_vr, n_flags),
+            names=self.functions,
+        )
 
 
 class _FMI3(_Interface):
@@ -372,12 +379,15 @@ class _FMI3(_Interface):
     def set_float(self, fmu: FMU3Slave, refs: list[int], values: list[float]) -> None:
         fmu.setFloat64(refs, values)
 
-    def step_functions(
-        self, dll: ctypes.CDLL, n_values: tuple[int, int, int], check: Callable[[int, str], None],
-        fail: Callable[[str], NoReturn],
-    ) -> tuple[Callable[..., int], Callable[..., int], Callable[..., int], Callable[..., int]]:  # fmt: skip
-        set_name, step_name, get_name, boolean_name = self.functions
+    def get_boolean(self, fmu: FMU3Slave, refs: list[int], n_values: int) -> list[bool]:
+        return list(fmu.getBoolean(refs, nValues=n_values))
+
+    def bind(self, dll: ctypes.CDLL, component: int, refs: tuple[ctypes.Array, ctypes.Array, ctypes.Array],
+             n_values: tuple[int, int, int], fail: Callable[[str], NoReturn]) -> _IO:  # fmt: skip
         set_float64, do_step3, get_float64, get_boolean3 = (dll[name] for name in self.functions)
+        c = ctypes.c_void_p(component)
+        (in_vr, real_vr, flag_vr) = refs
+        n_in_vr, n_real_vr, n_flag_vr = (ctypes.c_size_t(len(r)) for r in refs)
         n_in, n_real, n_flags = (ctypes.c_size_t(n) for n in n_values)
         terminate = fmi3Boolean()
         event_handling, early_return, last_time = fmi3Boolean(), fmi3Boolean(), fmi3Float64()
@@ -385,40 +395,24 @@ class _FMI3(_Interface):
             ctypes.pointer(event_handling), ctypes.pointer(terminate), ctypes.pointer(early_return),
             ctypes.pointer(last_time),
         )  # fmt: skip
+        step_name = self.functions[1]
 
-        def set_real(
-            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
-        ) -> int:
-            status = set_float64(component, refs, n_refs, values, n_in)
-            if status:
-                check(status, set_name)
-            return status
+        def put(values: ctypes.Array) -> int:
+            return set_float64(c, in_vr, n_in_vr, values, n_in)
 
-        def do_step(component: ctypes.c_void_p, time: fmi3Float64, h: fmi3Float64, no_prior: int) -> int:
-            status = do_step3(component, time, h, no_prior, p_event, p_terminate, p_early, p_last)
-            if status:
-                check(status, step_name)
-            if terminate.value:
+        def step(time: fmi3Float64, h: fmi3Float64, no_prior: int) -> int:
+            status = do_step3(c, time, h, no_prior, p_event, p_terminate, p_early, p_last)
+            if terminate.value and 0 <= status <= WARNING:  # an error status is the caller's to report
                 fail(f"{step_name} asked to terminate the simulation (last successful time {last_time.value!r})")
             return status
 
-        def get_real(
-            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
-        ) -> int:
-            status = get_float64(component, refs, n_refs, values, n_real)
-            if status:
-                check(status, get_name)
-            return status
+        def get_real(values: ctypes.Array) -> int:
+            return get_float64(c, real_vr, n_real_vr, values, n_real)
 
-        def get_boolean(
-            component: ctypes.c_void_p, refs: ctypes.Array, n_refs: ctypes.c_size_t, values: ctypes.Array
-        ) -> int:
-            status = get_boolean3(component, refs, n_refs, values, n_flags)
-            if status:
-                check(status, boolean_name)
-            return status
+        def get_flags(values: ctypes.Array) -> int:
+            return get_boolean3(c, flag_vr, n_flag_vr, values, n_flags)
 
-        return set_real, do_step, get_real, get_boolean
+        return _IO(put, step, get_real, get_flags, self.functions)
 
 
 _INTERFACES: dict[int, type[_Interface]] = {2: _FMI2, 3: _FMI3}
@@ -442,9 +436,9 @@ class Plant:
     """One Co-Simulation instance of the arm, initialised and ready to step, on an FMI 2.0 or FMI 3.0 FMU.
 
     ``real`` and ``flags`` are ctypes arrays refreshed by :meth:`step` and :meth:`read`, laid out as REAL_OUTPUTS
-    and BOOLEAN_OUTPUTS (``flags`` of the version's C Boolean, fmi2Boolean or fmi3Boolean); the step loop indexes
-    them with the offsets Q, QD, TAU, TAU_HOLD, POSE.  ``calls`` holds the raw FMI functions for a loop that calls them
-    itself (master.simulate); such a loop keeps ``time``, ``real`` and ``flags`` up to date when it is done.
+    and BOOLEAN_OUTPUTS (``flags`` of the version's C Boolean, fmi2Boolean or fmi3Boolean); :meth:`output` reads
+    one by name.  A step loop runs on a :class:`Stepper` of the plant, which brings ``time``, ``real`` and
+    ``flags`` up to date when it is done (:meth:`Stepper.sync`).
 
     ``model_description`` and ``variables`` are the element view (FMI 2.0 names for either version; for FMI 2.0
     the FMU's description itself), ``fmu_description`` the description as the FMU has it and ``elements`` where
@@ -494,30 +488,19 @@ class Plant:
             self.close()
             raise
 
-        self._input_vr = self._vr_array(INPUTS, "input")
-        self._real_vr = self._vr_array(REAL_OUTPUTS, "output")
-        self._flag_vr = self._vr_array(BOOLEAN_OUTPUTS, "output")
+        self.input_refs = self._vr_array(INPUTS, "input")
+        """The value references of INPUTS: one per FMI 2.0 variable, one per FMI 3.0 array (tau_cmd)."""
+        self.real_refs = self._vr_array(REAL_OUTPUTS, "output")
+        """The value references of REAL_OUTPUTS (FMI 3.0: q, qd, tau, tau_hold, x, y, theta)."""
+        self.flag_refs = self._vr_array(BOOLEAN_OUTPUTS, "output")
+        """The value references of BOOLEAN_OUTPUTS (FMI 3.0: saturated, at_limit)."""
         self.tau_cmd = (fmi2Real * len(INPUTS))()
         self.real = (fmi2Real * len(REAL_OUTPUTS))()
         self.flags = (self._fmi.boolean * len(BOOLEAN_OUTPUTS))()
-        set_real, do_step, get_real, get_boolean = self._fmi.step_functions(
-            self._fmu.dll, (len(INPUTS), len(REAL_OUTPUTS), len(BOOLEAN_OUTPUTS)), self.check, self._fail
-        )
-        self.calls = StepCalls(
-            component=ctypes.c_void_p(self._fmu.component),
-            set_real=set_real,
-            do_step=do_step,
-            get_real=get_real,
-            get_boolean=get_boolean,
-            input_vr=self._input_vr,
-            n_inputs=ctypes.c_size_t(len(self._input_vr)),
-            real_vr=self._real_vr,
-            n_real=ctypes.c_size_t(len(self._real_vr)),
-            flag_vr=self._flag_vr,
-            n_flags=ctypes.c_size_t(len(self._flag_vr)),
-            check=self.check,
-        )
-        self._names = self._fmi.functions
+        self._io = self._fmi.bind(
+            self._fmu.dll, self._fmu.component, (self.input_refs, self.real_refs, self.flag_refs),
+            (len(INPUTS), len(REAL_OUTPUTS), len(BOOLEAN_OUTPUTS)), self._fail,
+        )  # fmt: skip
         self._c_time = fmi2Real()
         self._c_h = fmi2Real()
         self.read()
@@ -633,10 +616,9 @@ class Plant:
         t[0] = tau1
         t[1] = tau2
         t[2] = tau3
-        c = self.calls
-        status = c.set_real(c.component, c.input_vr, c.n_inputs, t)
+        status = self._io.put(t)
         if status:
-            self.check(status, self._names[0])
+            self.check(status, self._io.names[0])
 
     def step(self, h: float) -> None:
         """Advance the FMU by one communication step h and read its outputs.
@@ -644,25 +626,70 @@ class Plant:
         Raises FMUCallError with the FMU's message when the step is refused.
         """
         self._require_open()
-        c = self.calls
         self._c_time.value = self.time
         self._c_h.value = h
-        status = c.do_step(c.component, self._c_time, self._c_h, 1)
+        status = self._io.step(self._c_time, self._c_h, 1)
         if status:
-            self.check(status, self._names[1])
+            self.check(status, self._io.names[1])
         self.time += h
         self.read()
 
     def read(self) -> None:
         """Refresh ``real`` and ``flags`` from the FMU."""
         self._require_open()
-        c = self.calls
-        status = c.get_real(c.component, c.real_vr, c.n_real, self.real)
+        io = self._io
+        status = io.get_real(self.real)
         if status:
-            self.check(status, self._names[2])
-        status = c.get_boolean(c.component, c.flag_vr, c.n_flags, self.flags)
+            self.check(status, io.names[2])
+        status = io.get_flags(self.flags)
         if status:
-            self.check(status, self._names[3])
+            self.check(status, io.names[3])
+
+    @property
+    def fmu(self) -> Any:
+        """fmpy's instance (FMU2Slave or FMU3Slave), for comparing with fmpy's own methods (tests, benchmarks)."""
+        return self._fmu
+
+    def output(self, name: str) -> float:
+        """The latest value of one output of REAL_OUTPUTS or BOOLEAN_OUTPUTS by name (from ``real``/``flags``,
+        as the last :meth:`read` left them)."""
+        if name in _REAL_INDEX:
+            return self.real[_REAL_INDEX[name]]
+        return float(self.flags[_FLAG_INDEX[name]])
+
+    # -- the plain path through fmpy's own methods (harness.reference) ------------------------------------
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        """Set inputs by name through fmpy's list-taking method (fmi2SetReal / fmi3SetFloat64 of each array
+        whole: every element of an FMI 3.0 array must be given)."""
+        self._require_open()
+        arrays: dict[int, list[float]] = {}
+        for name, value in values.items():
+            element = self.elements[name]
+            if element.variable.causality != "input":
+                raise ValueError(f"{name} is a {element.variable.causality}, not an input")
+            arrays.setdefault(element.variable.valueReference, [math.nan] * element.size)[element.index] = value
+        try:
+            self._fmi.set_float(self._fmu, list(arrays), [v for vs in arrays.values() for v in vs])
+        except FMICallException as e:
+            raise FMUCallError(self._explain(e)) from None
+
+    def do_step(self, time: float, h: float) -> None:
+        """doStep from ``time`` over h through fmpy's method (it checks the status); ``time`` and the outputs are
+        not read: see :meth:`outputs`."""
+        self._require_open()
+        try:
+            self._fmi.do_step(self._fmu, time, h)
+        except FMICallException as e:
+            raise FMUCallError(self._explain(e)) from None
+
+    def outputs(self) -> dict[str, float]:
+        """Every output of REAL_OUTPUTS and BOOLEAN_OUTPUTS by name, read through fmpy's list-taking methods
+        (the flags as 0.0 / 1.0)."""
+        self._require_open()
+        reals = self.get(REAL_OUTPUTS)
+        flags = self._fmi.get_boolean(self._fmu, list(self.flag_refs), len(BOOLEAN_OUTPUTS))
+        return {**dict(zip(REAL_OUTPUTS, reals, strict=True)),
+                **{name: float(f) for name, f in zip(BOOLEAN_OUTPUTS, flags, strict=True)}}  # fmt: skip
 
     def close(self) -> None:
         """Terminate and free the instance and remove the unpacked FMU."""
@@ -683,3 +710,119 @@ class Plant:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+Measured = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float],
+                 tuple[float, float, float], tuple[Any, Any, Any]]  # fmt: skip
+"""What a step loop measures at t_k: (q, qd, tau, pose, saturated), each a triple in joint order (pose: x, y,
+theta; tau: the effort applied over the step that ended at t_k; saturated: the flags of that step's command, ints
+for FMI 2.0, bools for FMI 3.0)."""
+
+
+class Stepper:
+    """The FMU I/O of one run of ``steps`` communication steps of size h on an open plant, for a step loop.
+
+    It owns the run's output buffers (row k: the outputs after k steps, row 0 the plant's current ones), so every
+    step's outputs are recorded where the FMU writes them, with no Python work; :meth:`history` gives each output's
+    column by name at the end.  :attr:`advance` is the step: ``advance(tau_cmd)`` sets the commands, calls doStep
+    from the plant's time over h, reads the outputs into the next row, checks each status (an error raises
+    FMUCallError with the FMI version's function name and the FMU's message) and returns the new
+    :data:`Measured`.  It is a closure over prepared ctypes arguments (the cheap form of the four calls, see the
+    module docstring), which is why it is an attribute and not a method.
+
+    The plant's ``time``, ``real`` and ``flags`` are left alone while stepping; :meth:`sync` brings them up to
+    the last step taken (a loop calls it when it is done, or after every step if something watches the plant).
+    """
+
+    def __init__(self, plant: Plant, steps: int, h: float) -> None:
+        plant._require_open()
+        self.plant, self.steps, self.h = plant, steps, h
+        self._real = (fmi2Real * len(REAL_OUTPUTS) * (steps + 1))()
+        self._flags = (plant.flags._type_ * len(BOOLEAN_OUTPUTS) * (steps + 1))()
+        ctypes.memmove(self._real, plant.real, ctypes.sizeof(plant.real))
+        ctypes.memmove(self._flags, plant.flags, ctypes.sizeof(plant.flags))
+        self.advance: Callable[[tuple[float, float, float]], Measured]
+        self.advance, self._position = self._bind(plant, h)
+
+    def _bind(
+        self, plant: Plant, h: float
+    ) -> tuple[Callable[[tuple[float, float, float]], Measured], Callable[[], tuple[float, int]]]:
+        """``advance`` and a reader of (time, steps taken), sharing the closure's cells."""
+        put, do_step, get_real, get_flags, (put_name, step_name, real_name, flags_name) = plant._io
+        check, tau_cmd, rows, flag_rows = plant.check, plant.tau_cmd, self._real, self._flags
+        q1, q2, q3 = (_REAL_INDEX[f"q[{i}]"] for i in (1, 2, 3))
+        v1, v2, v3 = (_REAL_INDEX[f"qd[{i}]"] for i in (1, 2, 3))
+        t1, t2, t3 = (_REAL_INDEX[f"tau[{i}]"] for i in (1, 2, 3))
+        x, y, theta = (_REAL_INDEX[name] for name in ("x", "y", "theta"))
+        s1, s2, s3 = (_FLAG_INDEX[f"saturated[{i}]"] for i in (1, 2, 3))
+        c_time, c_h = fmi2Real(), fmi2Real(h)
+        t = plant.time
+        k = 0
+
+        def advance(u: tuple[float, float, float]) -> Measured:
+            nonlocal t, k
+            tau_cmd[0], tau_cmd[1], tau_cmd[2] = u
+            status = put(tau_cmd)
+            if status:
+                check(status, put_name)
+            c_time.value = t
+            status = do_step(c_time, c_h, 1)
+            if status:
+                check(status, step_name)
+            t += h
+            r = rows[k + 1]
+            f = flag_rows[k + 1]
+            status = get_real(r)
+            if status:
+                check(status, real_name)
+            status = get_flags(f)
+            if status:
+                check(status, flags_name)
+            k += 1
+            return (r[q1], r[q2], r[q3]), (r[v1], r[v2], r[v3]), (r[t1], r[t2], r[t3]), (r[x], r[y], r[theta]), (
+                f[s1], f[s2], f[s3])
+
+        def position() -> tuple[float, int]:
+            return t, k
+
+        return advance, position
+
+    @property
+    def time(self) -> float:
+        """The time the steps taken reached (each step adds h, as the FMU's communication points do)."""
+        return self._position()[0]
+
+    @property
+    def taken(self) -> int:
+        """The steps taken so far."""
+        return self._position()[1]
+
+    def measured(self) -> Measured:
+        """What the last step measured (before the first: the plant's outputs), as :attr:`advance` returns it."""
+        k = self.taken
+        r, f = self._real[k], self._flags[k]
+        return (
+            tuple(r[_REAL_INDEX[f"q[{i}]"]] for i in (1, 2, 3)),
+            tuple(r[_REAL_INDEX[f"qd[{i}]"]] for i in (1, 2, 3)),
+            tuple(r[_REAL_INDEX[f"tau[{i}]"]] for i in (1, 2, 3)),
+            tuple(r[_REAL_INDEX[name]] for name in ("x", "y", "theta")),
+            tuple(f[_FLAG_INDEX[f"saturated[{i}]"]] for i in (1, 2, 3)),
+        )  # type: ignore[return-value]
+
+    def history(self, name: str) -> np.ndarray:
+        """Output ``name`` (of REAL_OUTPUTS or BOOLEAN_OUTPUTS) after 0, 1, .., :attr:`taken` steps (a copy)."""
+        k = self.taken
+        if name in _REAL_INDEX:
+            table = np.frombuffer(self._real, dtype=np.float64).reshape(self.steps + 1, -1)
+            return table[: k + 1, _REAL_INDEX[name]].copy()
+        size = ctypes.sizeof(self._flags._type_._type_)
+        table = np.frombuffer(self._flags, dtype=np.dtype(f"i{size}")).reshape(self.steps + 1, -1)
+        return table[: k + 1, _FLAG_INDEX[name]].copy()
+
+    def sync(self) -> None:
+        """Bring the plant's ``time``, ``real`` and ``flags`` up to the last step taken."""
+        t, k = self._position()
+        plant = self.plant
+        ctypes.memmove(plant.real, self._real[k], ctypes.sizeof(plant.real))
+        ctypes.memmove(plant.flags, self._flags[k], ctypes.sizeof(plant.flags))
+        plant.time = t

@@ -5,6 +5,7 @@ tests/test_plant_fmi3.py has the same on WallMo3.fmu."""
 from __future__ import annotations
 
 import ctypes
+import functools
 from pathlib import Path
 
 import pytest
@@ -55,18 +56,17 @@ def test_get_reads_outputs_and_parameters(plant: Plant) -> None:
 
 def test_value_references_come_from_the_model_description(plant: Plant, model_description: ModelDescription) -> None:
     refs = {v.name: v.valueReference for v in model_description.modelVariables}
-    calls = plant.calls
-    assert list(calls.input_vr) == [refs[n] for n in INPUTS]
-    assert list(calls.real_vr) == [refs[n] for n in REAL_OUTPUTS]
-    assert list(calls.flag_vr) == [refs[n] for n in BOOLEAN_OUTPUTS]
-    assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (3, 15, 6)
+    assert list(plant.input_refs) == [refs[n] for n in INPUTS]
+    assert list(plant.real_refs) == [refs[n] for n in REAL_OUTPUTS]
+    assert list(plant.flag_refs) == [refs[n] for n in BOOLEAN_OUTPUTS]
+    assert (len(plant.input_refs), len(plant.real_refs), len(plant.flag_refs)) == (3, 15, 6)
 
 
 def test_raw_calls_agree_with_fmpys_methods() -> None:
     """set_tau_cmd/step through the raw C functions give bit for bit what fmpy's list-taking methods give."""
     cmd = [1500.0, 500.0, -3.0]  # joint 1 beyond its 1000 N m
     with Plant() as raw, Plant() as wrapped:
-        fmu = wrapped._fmu
+        fmu = wrapped.fmu
         in_vr = [wrapped.variables[n].valueReference for n in INPUTS]
         out_vr = [wrapped.variables[n].valueReference for n in REAL_OUTPUTS]
         flag_vr = [wrapped.variables[n].valueReference for n in BOOLEAN_OUTPUTS]
@@ -89,10 +89,10 @@ def test_fmi2_is_the_default_and_steps_through_the_library_itself(plant: Plant, 
     assert fmu_path() == fmu_path(2) == fmu_file == plant.path
     assert plant.fmi_version == 2
     assert plant.model_description is plant.fmu_description
-    calls = plant.calls
-    for function in (calls.set_real, calls.do_step, calls.get_real, calls.get_boolean):
-        assert isinstance(function, ctypes._CFuncPtr)
-        assert function.argtypes is None
+    io = plant._io
+    for call in (io.put, io.step, io.get_real, io.get_flags):
+        assert isinstance(call, functools.partial) and isinstance(call.func, ctypes._CFuncPtr)
+        assert call.func.argtypes is None
 
 
 def test_initialisation_error_carries_the_fmus_message() -> None:

@@ -132,11 +132,9 @@ def test_the_element_view_has_the_fmi2_names_and_starts(plant3: Plant, model_des
 
 def test_value_references_come_from_the_fmi3_description(plant3: Plant, md3: ModelDescription) -> None:
     refs = {v.name: v.valueReference for v in md3.modelVariables}
-    calls = plant3.calls
-    assert list(calls.input_vr) == [refs["tau_cmd"]]
-    assert list(calls.real_vr) == [refs[n] for n in ("q", "qd", "tau", "tau_hold", "x", "y", "theta")]
-    assert list(calls.flag_vr) == [refs["saturated"], refs["at_limit"]]
-    assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (1, 7, 2)
+    assert list(plant3.input_refs) == [refs["tau_cmd"]]
+    assert list(plant3.real_refs) == [refs[n] for n in ("q", "qd", "tau", "tau_hold", "x", "y", "theta")]
+    assert list(plant3.flag_refs) == [refs["saturated"], refs["at_limit"]]
     assert (len(plant3.tau_cmd), len(plant3.real), len(plant3.flags)) == (len(INPUTS), 15, len(BOOLEAN_OUTPUTS))
 
 
@@ -146,7 +144,7 @@ def test_raw_calls_agree_with_fmpys_methods_and_with_fmi2(md3: ModelDescription)
     cmd = [1500.0, 500.0, -3.0]  # joint 1 beyond its 1000 N m
     refs = {v.name: v.valueReference for v in md3.modelVariables}
     with Plant(fmi_version=3) as raw, Plant(fmi_version=3) as wrapped, Plant(fmi_version=2) as fmi2:
-        fmu = wrapped._fmu
+        fmu = wrapped.fmu
         t = 0.0
         for _ in range(30):
             for p in (raw, fmi2):
