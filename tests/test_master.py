@@ -1,132 +1,43 @@
-"""The master's lean step loop (harness.master.simulate) against a plain one, and the Recording it returns.
+"""The master's fast step loop (harness.master.simulate) against its specification (harness.reference.simulate),
+and the Recording it returns.
 
-The reference loop below is the straightforward version of the control chain: one mode test per step, the
-operational-space law and the PIDs written plainly (a loop over the joints, as harness.controllers had them before
-they were written out for speed), fmpy's list-taking FMU2Slave methods (setReal, doStep, getReal, getBoolean) for
-the FMU, one numpy row per step.  The lean loop must give the same Recording bit for bit on the shipped Lift
-scenario with every generator.
+The specification writes the control chain plainly, one short function per stage, and drives the FMU through fmpy's
+own list-taking methods; the fast loop must give the same Recording bit for bit on every shipped scenario (with
+their generator, the default rule run by its plain version in the specification), and on Lift with every other
+generator rule.
 """
 
 from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from harness import master
-from harness.controllers import PIDGains
-from harness.generators import GENERATORS, make_generator
+from harness import reference
+from harness.generators import DEFAULT_GENERATOR, GENERATORS
 from harness.joystick import MODES
-from harness.kinematics import Geometry, joint_rates
-from harness.master import COLUMNS, CSV_COLUMNS, Control, Recording, read_csv, scenario_inputs, simulate, tau_bounds
-from harness.plant import BOOLEAN_OUTPUTS, INPUTS, REAL_OUTPUTS, Plant
-from harness.primitives import make_primitive
-from harness.scenario import Scenario, shipped
-
-Seq = Sequence[float]
+from harness.master import COLUMNS, CSV_COLUMNS, Control, Recording, read_csv, scenario_inputs, simulate
+from harness.plant import Plant
+from harness.scenario import Scenario, list_shipped, shipped
 
 
-class PlainPIDs:
-    """The three velocity PIDs of harness.controllers.JointPIDs, one loop over the joints."""
-
-    def __init__(self, gains: PIDGains, h: float, u0: tuple[float, ...], lo: tuple[float, ...], hi: tuple[float, ...]):
-        self.g, self.h, self.lo, self.hi = gains, h, lo, hi
-        self.integral = list(u0)
-        self.derivative = [0.0, 0.0, 0.0]
-        self.last: list[float] | None = None
-        n = gains.derivative_filter
-        self.a = 0.0 if math.isinf(n) else 1.0 / (1.0 + n * h)
-        self.b = [d / h * (1.0 - self.a) for d in gains.kd]
-
-    def update(self, e: list[float], m: list[float]) -> tuple[float, ...]:
-        g = self.g
-        d = m if g.derivative_on_measurement else e
-        last = self.last if self.last is not None else d
-        out = []
-        for i in range(3):
-            self.derivative[i] = self.a * self.derivative[i] + self.b[i] * (d[i] - last[i])
-            u = g.kp[i] * e[i] + self.integral[i] + self.derivative[i]
-            out.append(u)
-            step = g.ki[i] * self.h * e[i]
-            if g.anti_windup and ((u >= self.hi[i] and step > 0.0) or (u <= self.lo[i] and step < 0.0)):
-                step = 0.0
-            self.integral[i] += step
-        self.last = list(d)
-        return tuple(out)
+def specification(plant: Plant, control: Control, modes: np.ndarray, alpha: np.ndarray, h: float) -> reference.SpecRun:
+    """harness.reference.simulate with the settings of a :class:`Control`."""
+    return reference.simulate(plant, control.rule, control.s_bar, control.ranges, control.P, control.gains,
+                              modes.tolist(), alpha.tolist(), h)  # fmt: skip
 
 
-def plain_operational_space(
-    geom: Geometry, q: Seq, pose: Seq, x_ref: Seq, xd_ref: Seq, gain: Seq
-) -> tuple[float, float, float]:
-    """qd_ref = J(q)^-1 (xd_ref + P (x_ref - x)), Fig. 7."""
-    return joint_rates(geom, q, tuple(xd_ref[i] + gain[i] * (x_ref[i] - pose[i]) for i in range(3)))
-
-
-def reference_simulate(plant: Plant, control: Control, modes: np.ndarray, alpha: np.ndarray, h: float) -> Recording:
-    """The control chain written plainly, the FMU driven through fmpy's own list-taking methods."""
-    fmu = plant._fmu
-    vr = {name: plant.variables[name].valueReference for name in (*INPUTS, *REAL_OUTPUTS, *BOOLEAN_OUTPUTS)}
-    in_vr = [vr[name] for name in INPUTS]
-    real_vr = [vr[name] for name in REAL_OUTPUTS]
-    flag_vr = [vr[name] for name in BOOLEAN_OUTPUTS]
-
-    def outputs() -> tuple[list[float], list[bool]]:
-        return list(fmu.getReal(real_vr)), list(fmu.getBoolean(flag_vr))
-
-    geom = Geometry.from_model_description(plant.model_description)
-    real, flags = outputs()
-    lo, hi = tau_bounds(plant)
-    out = dict(zip(REAL_OUTPUTS, real, strict=True))
-    pid = PlainPIDs(control.gains, h, (out["tau_hold[1]"], out["tau_hold[2]"], out["tau_hold[3]"]), lo, hi)
-    data = np.empty((len(alpha), len(COLUMNS)))
-    segments: list[master.PrimitiveRun] = []
-    t = t0 = plant.time
-    mode = -1
-    gen = prim = None
-    for k in range(len(alpha)):
-        out = dict(zip(REAL_OUTPUTS, real, strict=True))
-        q = (out["q[1]"], out["q[2]"], out["q[3]"])
-        qd = (out["qd[1]"], out["qd[2]"], out["qd[3]"])
-        pose = (out["x"], out["y"], out["theta"])
-        if modes[k] != mode:
-            mode = int(modes[k])
-            if segments:
-                segments[-1].stop = k
-            name = MODES[mode]
-            prim = make_primitive(name, geom, pose)
-            gen = make_generator(
-                control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)), (lo, hi)
-            )
-            segments.append(master.PrimitiveRun(name, k, len(alpha), prim, gen))
-        a = float(alpha[k])
-        tau = (out["tau[1]"], out["tau[2]"], out["tau[3]"])  # applied over the step before
-        s, sd, i_star = gen.step(a, q, qd, (int(flags[0]), int(flags[1]), int(flags[2])), tau)
-        x_ref = prim.beta(s)
-        db = prim.dbeta_ds(s)
-        qd_ref = plain_operational_space(geom, q, pose, x_ref, tuple(d * sd for d in db), tuple(control.P))
-        u = pid.update([qd_ref[i] - qd[i] for i in range(3)], [-v for v in qd])
-        fmu.setReal(in_vr, list(u))
-        fmu.doStep(t, h)
-        t += h
-        real, flags = outputs()
-        applied = dict(zip(REAL_OUTPUTS, real, strict=True))
-        data[k] = (
-            t0 + k * h, mode, a, s, sd, i_star, *x_ref, *pose, *q, *qd, *qd_ref, *u,
-            applied["tau[1]"], applied["tau[2]"], applied["tau[3]"], *(int(f) for f in flags[:3]),
-        )  # fmt: skip
-    plant.time = t
-    # The end row: the state the last step reached, the controller's columns held from that step.
-    final = dict(zip(REAL_OUTPUTS, real, strict=True))
-    end = data[-1].copy()
-    end[:len(COLUMNS)] = (
-        t0 + len(alpha) * h, *data[-1][1:9], final["x"], final["y"], final["theta"],
-        final["q[1]"], final["q[2]"], final["q[3]"], final["qd[1]"], final["qd[2]"], final["qd[3]"], *data[-1][18:],
-    )  # fmt: skip
-    return Recording(data, segments, end)
+def assert_same_run(rec: Recording, spec: reference.SpecRun) -> None:
+    """The fast loop's Recording is the specification's table bit for bit, its end row and its segments too."""
+    assert len(rec) == len(spec.rows)
+    for name in COLUMNS:
+        assert rec[name].tobytes() == spec.column(name).tobytes(), name
+    assert spec.end is not None and rec.end is not None
+    assert rec.end.tobytes() == np.array([spec.end[name] for name in COLUMNS]).tobytes()
+    assert [(s.mode, s.start, s.stop) for s in rec.segments] == spec.segments
 
 
 @pytest.fixture(scope="module")
@@ -135,22 +46,26 @@ def lift() -> Scenario:
     return Scenario.load(shipped("lift"))
 
 
-@pytest.mark.parametrize("rule", GENERATORS)
-def test_lean_loop_is_bit_identical_to_the_plain_one(lift: Scenario, rule: str) -> None:
+@pytest.mark.parametrize("name", list_shipped())
+def test_fast_loop_is_its_specification_on_every_shipped_scenario(name: str) -> None:
+    scenario = Scenario.load(shipped(name))
+    parameters, control, modes, alpha = scenario_inputs(scenario)
+    with Plant(parameters=parameters) as plain:
+        spec = specification(plain, control, modes, alpha, scenario.step)
+    with Plant(parameters=parameters) as fast:
+        rec = simulate(fast, control, modes, alpha, scenario.step)
+        assert fast.time == plain.time
+    assert_same_run(rec, spec)
+
+
+@pytest.mark.parametrize("rule", [r for r in GENERATORS if r != DEFAULT_GENERATOR])
+def test_fast_loop_is_its_specification_with_every_rule(lift: Scenario, rule: str) -> None:
     parameters, control, modes, alpha = scenario_inputs(lift, rule)
     with Plant(parameters=parameters) as plain:
-        ref = reference_simulate(plain, control, modes, alpha, lift.step)
-    with Plant(parameters=parameters) as lean:
-        rec = simulate(lean, control, modes, alpha, lift.step)
-        assert lean.time == plain.time
-    assert rec.data.shape == ref.data.shape == (lift.n_steps, len(COLUMNS))
-    assert rec.data.tobytes() == ref.data.tobytes()
-    assert rec.end is not None and rec.end.tobytes() == ref.end.tobytes()
-    assert rec.deviation.tobytes() == ref.deviation.tobytes()
-    assert rec.orientation_error.tobytes() == ref.orientation_error.tobytes()
-    assert [(s.mode, s.start, s.stop, s.primitive.xe0) for s in rec.segments] == [
-        (s.mode, s.start, s.stop, s.primitive.xe0) for s in ref.segments
-    ]
+        spec = specification(plain, control, modes, alpha, lift.step)
+    with Plant(parameters=parameters) as fast:
+        rec = simulate(fast, control, modes, alpha, lift.step)
+    assert_same_run(rec, spec)
     assert np.any(rec["sat1"] == 1.0), "the Lift run should saturate joint 1 (the case the generators differ in)"
 
 
@@ -161,15 +76,15 @@ def _joystick(n: int, switch: int) -> tuple[np.ndarray, np.ndarray]:
     return modes, np.full(n, 0.3)
 
 
-def test_mode_switch_starts_a_new_primitive_like_the_plain_loop(lift: Scenario) -> None:
+def test_mode_switch_starts_a_new_primitive_like_the_specification(lift: Scenario) -> None:
     parameters, control, _, _ = scenario_inputs(lift)
     control = Control(control.rule, {"lift": 1.0, "move": 0.5}, control.P, control.gains)
     modes, alpha = _joystick(600, 250)
     with Plant(parameters=parameters) as plain:
-        ref = reference_simulate(plain, control, modes, alpha, lift.step)
-    with Plant(parameters=parameters) as lean:
-        rec = simulate(lean, control, modes, alpha, lift.step)
-    assert rec.data.tobytes() == ref.data.tobytes()
+        spec = specification(plain, control, modes, alpha, lift.step)
+    with Plant(parameters=parameters) as fast:
+        rec = simulate(fast, control, modes, alpha, lift.step)
+    assert_same_run(rec, spec)
     assert [(s.mode, s.start, s.stop) for s in rec.segments] == [("lift", 0, 250), ("move", 250, 600)]
 
 
