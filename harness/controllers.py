@@ -11,6 +11,18 @@ from dataclasses import dataclass
 
 from .kinematics import Geometry, joint_rates
 
+__all__ = [
+    "DEFAULT_STEP",
+    "MIN_DERIVATIVE_FILTER",
+    "PAPER_GAINS",
+    "PAPER_P",
+    "JointPIDs",
+    "PIDGains",
+    "Triple",
+    "filter_coefficients",
+    "operational_space",
+]
+
 Triple = tuple[float, float, float]
 
 
@@ -42,7 +54,7 @@ class PIDGains:
     path generator, eq. 8) gives no derivative kick.
 
     The defaults are Table 5's gains with N = 150 rad/s, anti-windup and derivative on measurement: the sampled
-    loop at h = 5e-5 s is stable with them over the joint range and payloads 0-130 kg (harness/stability.py,
+    loop at h = 5e-5 s is stable with them over the joint range and payloads 0-130 kg (harness/tuning/loops.py,
     docs/trajectory_generation.md); Table 5's unfiltered derivative is not (spectral radius ~68), nor is N = 500
     for payloads below ~35 kg (radius 1.96 at 0 kg).
     """
@@ -73,7 +85,15 @@ PAPER_P = (0.5, 0.5, 1.0)
 """Table 5's operational-space gain P = diag(0.5, 0.5, 1) of Fig. 7's outer loop (1/s)."""
 
 DEFAULT_STEP = 5e-5
-"""The communication step h (s) the default gains are shown stable at (harness/stability.py)."""
+"""The communication step h (s) the default gains are shown stable at (harness/tuning/loops.py)."""
+
+
+def filter_coefficients(derivative_filter: float, kd: Sequence[float], h: float) -> tuple[float, Triple]:
+    """(a, b) of the discrete derivative d_k = a d_{k-1} + b (x_k - x_{k-1}) at step h, per joint: backward Euler
+    of kd N s / (s + N), a = 1 / (1 + N h), b = kd (1 - a) / h (N = inf: a = 0, the plain backward difference)."""
+    a = 0.0 if math.isinf(derivative_filter) else 1.0 / (1.0 + derivative_filter * h)
+    b1, b2, b3 = (d / h * (1.0 - a) for d in kd)
+    return a, (b1, b2, b3)
 
 
 class JointPIDs:
@@ -98,10 +118,7 @@ class JointPIDs:
         self._D1 = self._D2 = self._D3 = 0.0
         self._l1 = self._l2 = self._l3 = 0.0
         self._started = False  # no last differentiated signal yet
-        n = gains.derivative_filter
-        # Discrete filter d_k = a d_{k-1} + b (e_k - e_{k-1}): backward Euler of kd N s / (s + N).
-        self._a = 0.0 if math.isinf(n) else 1.0 / (1.0 + n * h)
-        self._b = tuple(d / h * (1.0 - self._a) for d in gains.kd)
+        self._a, self._b = filter_coefficients(gains.derivative_filter, gains.kd, h)
         # Constants of update, read once (gains, h and bounds are fixed for the controller's life) and packed in
         # one tuple.  ki h is the product that update's ki * h * e starts with, so the integrator step is the same
         # number.

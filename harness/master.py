@@ -39,6 +39,22 @@ from .primitives import Primitive, make_primitive
 from .scenario import Scenario
 from .schedule import GainSchedule, ScheduledPIDs
 
+__all__ = [
+    "COLUMNS",
+    "CSV_COLUMNS",
+    "UNITS",
+    "Control",
+    "PrimitiveRun",
+    "Progress",
+    "Recording",
+    "csv_header",
+    "read_csv",
+    "run_scenario",
+    "scenario_inputs",
+    "simulate",
+    "tau_bounds",
+]
+
 COLUMNS = (
     "t", "mode", "alpha", "s", "sd", "i_star",
     "x_ref", "y_ref", "theta_ref", "x", "y", "theta",

@@ -87,8 +87,6 @@ from .plant import fmu_path
 from .schedule import GainSchedule
 
 __all__ = [
-    "GENERATORS",
-    "PAPER_P",
     "Scenario",
     "ScenarioError",
     "TomlTable",

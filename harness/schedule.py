@@ -22,7 +22,13 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from .controllers import JointPIDs, PIDGains, Triple
+from .controllers import JointPIDs, PIDGains, Triple, filter_coefficients
+
+__all__ = [
+    "Axes",
+    "GainSchedule",
+    "ScheduledPIDs",
+]
 
 Axes = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
 
@@ -131,10 +137,9 @@ class ScheduledPIDs(JointPIDs):
         self._every = schedule.every
         self._count = 0
         _, self._n2, self._n3 = schedule.shape
-        a = self._a
-        # Per node the constants update uses, b = kd (1 - a) / h and ki h, in JointPIDs' _consts order.
+        # Per node the constants update uses, b (the derivative filter's) and ki h, in JointPIDs' _consts order.
         self._node_consts = [
-            (*(d / h * (1.0 - a) for d in kd), *kp, *(k * h for k in ki))
+            (*filter_coefficients(schedule.derivative_filter, kd, h)[1], *kp, *(k * h for k in ki))
             for kp, ki, kd in zip(schedule.kp, schedule.ki, schedule.kd, strict=True)
         ]
 

@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 from fmpy.model_description import ModelDescription
@@ -46,6 +47,9 @@ from .master import Recording
 from .plant import start_values
 from .primitives import Primitive, make_primitive
 from .scenario import Scenario
+
+if TYPE_CHECKING:  # the linearisation loads python-control: imported where a verdict needs it
+    from .tuning.linearise import Linearizer
 
 __all__ = [
     "ACCURACY",
@@ -153,7 +157,7 @@ def judge(
     scenario: Scenario,
     *,
     reachable_target: bool | None = None,
-    holding: object | None = None,
+    holding: Linearizer | None = None,
     wall_time: float = math.nan,
 ) -> Verdict:
     """The verdict on a recording of ``scenario``.  ``reachable_target``: whether the targets can be reached;
@@ -286,15 +290,15 @@ def _asked(alpha: np.ndarray, ds: float, s_range: tuple[float, float], s_target:
     return abs(s - s_target) <= 1e-9 * max(1.0, abs(s_target))
 
 
-def reachable(scenario: Scenario, holding: object | None = None) -> bool | None:
+def reachable(scenario: Scenario, holding: Linearizer | None = None) -> bool | None:
     """Whether every target of ``scenario`` can be reached: along each targeted segment's path, from where the
     segment starts (the run's start for the first; for later ones the previous target) to the target, every
     point lies inside Table 3's joint ranges and can be held at rest within the torque limits at the scenario's
     parameters (payload included).  None when the scenario has no target.
 
-    ``holding`` is a :class:`harness.stability.LinearisedPlant` to reuse (its Model Exchange instance gives the
+    ``holding`` is a :class:`harness.tuning.linearise.Linearizer` to reuse (its Model Exchange instance gives the
     holding torque exactly); by default one is made and closed here."""
-    from .stability import LinearisedPlant
+    from .tuning.linearise import Linearizer
 
     segments = scenario.segments()
     if all(scenario.target(k) is None for k in range(len(segments))):
@@ -303,7 +307,7 @@ def reachable(scenario: Scenario, holding: object | None = None) -> bool | None:
     geom = Geometry.from_model_description(md)
     lo, hi = _bounds(md)
     own = holding is None
-    lin = LinearisedPlant() if own else holding
+    lin = Linearizer() if holding is None else holding
     params = dict(scenario.fmu_parameters())
     try:
         q = scenario.start_joints()
@@ -319,12 +323,12 @@ def reachable(scenario: Scenario, holding: object | None = None) -> bool | None:
                     check_limits(geom, qs, tol=0.0)
                 except KinematicsError:
                     return False
-                tau = lin.holding_torque(qs, params)  # type: ignore[attr-defined]
+                tau = lin.holding_torque(qs, params)
                 if not np.all((lo < tau) & (tau < hi)):
                     return False
             q = prim.q_of_s(float(s_t))
         return True
     finally:
         if own:
-            lin.close()  # type: ignore[attr-defined]
+            lin.close()
 

@@ -1,4 +1,5 @@
-"""The discrete joint velocity PIDs (Table 5) and the stability of the sampled closed loop (harness/stability.py)."""
+"""The discrete joint velocity PIDs (Table 5) and the stability of the sampled closed loop (harness/tuning/loops.py
+on the FMU linearised by harness/tuning/linearise.py)."""
 
 from __future__ import annotations
 
@@ -92,23 +93,29 @@ GRID_Q = [(q1, q2, q3) for q1 in (-0.07, 0.6, 1.29) for q2 in (0.712, 0.95, 1.19
 @pytest.mark.parametrize("payload", [0.0, 40.0, 90.0, 130.0])
 def test_default_loop_is_stable_over_grid(payload: float) -> None:
     """Default gains at h = 5e-5 s: spectral radius < 1 at every holdable grid configuration and payload."""
-    from harness.stability import closed_loop_spectral_radius, fast_mode_radius, holdable
+    from harness.tuning.linearise import holdable, linearise, shared
+    from harness.tuning.loops import fast_mode_radius, spectral_radius
 
     worst = 0.0
     for q in GRID_Q:
         if not holdable(q, payload):
             continue
-        rho = closed_loop_spectral_radius(DEFAULT_STEP, PIDGains(), q, payload)
+        op = linearise(q, payload=payload)
+        rho = spectral_radius(op, PIDGains(), shared().geometry, DEFAULT_STEP)
         assert rho < 1.0, (q, payload, rho)
-        worst = max(worst, fast_mode_radius(DEFAULT_STEP, PIDGains(), q, payload))
+        worst = max(worst, fast_mode_radius(op, PIDGains(), shared().geometry, DEFAULT_STEP))
     assert 0.0 < worst < 0.999
 
 
 def test_table5_unfiltered_and_n500_light_payload_are_unstable() -> None:
     """The lead's finding, and ours: the unfiltered derivative is unstable; N = 500 is too at 0 kg payload."""
-    from harness.stability import closed_loop_spectral_radius
+    from harness.tuning.linearise import linearise, shared
+    from harness.tuning.loops import spectral_radius
+
+    def radius(h: float, gains: PIDGains, q: tuple[float, float, float], payload: float) -> float:
+        return spectral_radius(linearise(q, payload=payload), gains, shared().geometry, h)
 
     q = (0.6, 0.9, 0.9708)
-    assert closed_loop_spectral_radius(DEFAULT_STEP, PAPER_GAINS, q, 80.0) > 1.5
-    assert closed_loop_spectral_radius(DEFAULT_STEP, PIDGains(derivative_filter=500.0), (-0.07, 0.712, 0.03), 0.0) > 1.0
-    assert closed_loop_spectral_radius(1e-4, PIDGains(derivative_filter=500.0), q, 80.0) > 1.0
+    assert radius(DEFAULT_STEP, PAPER_GAINS, q, 80.0) > 1.5
+    assert radius(DEFAULT_STEP, PIDGains(derivative_filter=500.0), (-0.07, 0.712, 0.03), 0.0) > 1.0
+    assert radius(1e-4, PIDGains(derivative_filter=500.0), q, 80.0) > 1.0

@@ -23,9 +23,10 @@ from typing import Any
 import pytest
 
 from harness.controllers import PIDGains
+from harness.generators import GENERATORS
 from harness.joystick import CSV_COLUMNS, MODES, PROFILE_KINDS, Profile, Schedule, read_csv
 from harness.operators import FAMILIES, Operator
-from harness.scenario import GENERATORS, Scenario, TomlTable, read_gains
+from harness.scenario import Scenario, TomlTable, read_gains
 from harness.sweep.spec import _GRID_KINDS, _RANDOM_KINDS, CASE_KEYS, SweepSpec, check_cases, load_sweep
 
 DOC_PATH = Path(__file__).resolve().parents[1] / "docs" / "scenarios.md"

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from fmpy.model_description import ModelDescription
 
-from harness.controllers import PIDGains
+from harness.controllers import PAPER_P, PIDGains
+from harness.generators import GENERATORS
 from harness.joystick import (
     MODES,
     Constant,
@@ -26,8 +27,6 @@ from harness.joystick import (
 )
 from harness.kinematics import Geometry, forward, inverse
 from harness.scenario import (
-    GENERATORS,
-    PAPER_P,
     Scenario,
     ScenarioError,
     list_shipped,

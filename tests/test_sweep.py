@@ -70,7 +70,7 @@ def test_grid_cases_of_one_draw_start_from_the_same_pose() -> None:
 
 
 def test_holdable_poses_are_holdable_at_the_cases_payload() -> None:
-    from harness.stability import holdable
+    from harness.tuning.linearise import holdable
 
     for case in check_cases(load_sweep(SMOKE))[:12]:
         assert holdable(case.axes["start.q"], case.axes["payload"])

@@ -19,7 +19,6 @@ from harness.tuning.linearise import linearise, shared
 from harness.tuning.loops import (
     JointLoops,
     PlantResponse,
-    coupled_eigenvalues,
     frequency_grid,
     joint_loop,
     largest_stable_step,
@@ -160,18 +159,6 @@ def test_paper_gains_unstable_at_every_step() -> None:
 
 
 # -- coupled loop, tuning, gains files --------------------------------------------------------------------------
-def test_coupled_eigenvalues_match_stability_module() -> None:
-    """The minimal closed loop here and harness.stability's 15-state matrix have the same spectral radius."""
-    from harness.stability import closed_loop_spectral_radius
-
-    op = linearise(LIFT_Q, payload=80.0)
-    for h in (5e-5, 2e-4):
-        rho = float(np.abs(coupled_eigenvalues(op, PIDGains(), shared().geometry, h)[0]))
-        assert rho == pytest.approx(closed_loop_spectral_radius(h, PIDGains(), LIFT_Q, 80.0), rel=1e-9)
-    lam = coupled_eigenvalues(op, PIDGains(), shared().geometry, None)
-    assert lam.real.max() < 0.0
-
-
 def test_tune_small_grid_meets_targets(tmp_path: Path) -> None:
     """Tuning at 1 ms on the small grid meets PM >= 60 deg and GM >= 10 dB there; the gains file is accepted by a
     scenario ([control] gains = "file.toml")."""

@@ -47,11 +47,11 @@ def _sweep_time(spec: SweepSpec, **engine: object) -> tuple[float, list[float]]:
 
 def _case_work(repeats: int) -> tuple[float, float]:
     """(co-simulation, verdict) of one lift case in this process on a reused instance, medians, s."""
-    from ..stability import LinearisedPlant
+    from ..tuning.linearise import Linearizer
 
     scenario = Scenario.load(shipped("lift"))
     sims, verdicts = [], []
-    holding = LinearisedPlant()
+    holding = Linearizer()
     with Plant() as plant:
         for _ in range(repeats):
             t0 = time.perf_counter()

@@ -164,9 +164,9 @@ class SweepSpec:
                     data = self._build(values, j)
                     if pose_axis is not None:
                         if holding is None and pose_axis.args[1]:
-                            from ..stability import LinearisedPlant
+                            from ..tuning.linearise import Linearizer
 
-                            holding = LinearisedPlant()
+                            holding = Linearizer()
                         # One stream per draw, not per grid assignment: grid cases with the same parameters (e.g. a
                         # generator axis) start from the same pose and compare like with like.
                         pose_rng = np.random.Generator(np.random.PCG64([self.seed or 0, j, 1]))

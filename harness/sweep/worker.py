@@ -105,9 +105,9 @@ class CaseRunner:
             if self._plant is None:
                 self._plant = Plant()
             if self._holding is None:
-                from ..stability import LinearisedPlant
+                from ..tuning.linearise import Linearizer
 
-                self._holding = LinearisedPlant()
+                self._holding = Linearizer()
             with _Watchdog(timeout):
                 scenario = case.scenario()
                 rec = run_scenario(scenario, plant=self._plant)

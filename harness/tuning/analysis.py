@@ -3,7 +3,7 @@ stable communication step.
 
 The grid covers the joint ranges (Table 3, ``inset`` inside each limit) and payloads from 0 to 130 kg, at rest.
 Points where the arm cannot be held (the holding torque beyond an actuator bound) are left out: the FMU clamps the
-command there and the loop is open (harness/stability.py, docs/trajectory_generation.md).
+command there and the loop is open (harness/tuning/loops.py, docs/trajectory_generation.md).
 
 The work per point runs in a :class:`~harness.tuning.parallel.PointPool` (``pool=``; worker processes, or this
 process) and reports to a :class:`~harness.tuning.progress.Progress` (``progress=``).
@@ -25,6 +25,20 @@ from .loops import JointLoops, PlantResponse, coupled_eigenvalues, is_stable, la
 from .margins import Margins
 from .parallel import PointPool
 from .progress import Progress
+
+__all__ = [
+    "FULL_GRID",
+    "PAYLOADS",
+    "SMALL_GRID",
+    "Grid",
+    "GridAnalysis",
+    "PointAnalysis",
+    "WorstCase",
+    "analyse",
+    "grid_step_limit",
+    "meets_targets",
+    "point_margins",
+]
 
 PAYLOADS = (0.0, 20.0, 40.0, 65.0, 90.0, 110.0, 130.0)
 """Payloads (kg) of the full grid."""

@@ -18,6 +18,13 @@ from ..files import Interrupted, replacing
 from ..options import between, positive, positive_int
 from ..schedule import GainSchedule
 
+__all__ = [
+    "GRID_NAMES",
+    "add_margins_parser",
+    "add_tune_parser",
+    "grid",
+]
+
 if TYPE_CHECKING:
     from .analysis import Grid, GridAnalysis
     from .progress import Progress

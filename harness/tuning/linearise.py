@@ -30,6 +30,15 @@ from fmpy.fmi2 import FMU2Model, fmi2Real
 from ..kinematics import Geometry
 from ..plant import fmu_path, make_callbacks
 
+__all__ = [
+    "JOINTS",
+    "Linearizer",
+    "OperatingPoint",
+    "holdable",
+    "linearise",
+    "shared",
+]
+
 JOINTS = (1, 2, 3)
 
 
@@ -170,6 +179,10 @@ class Linearizer:
         _, B = self.jacobian(x, zero, parameters)
         return np.linalg.solve(B[3:, :], -f0)
 
+    def holding_torque(self, q: Sequence[float], parameters: Mapping[str, float]) -> np.ndarray:
+        """The torque that holds the arm at rest at q: :meth:`trim_torque` at qd = 0."""
+        return self.trim_torque(q, (0.0, 0.0, 0.0), parameters)
+
     def operating_point(
         self,
         q: Sequence[float],
@@ -216,6 +229,18 @@ def shared() -> Linearizer:
     if "lin" not in _SHARED:
         _SHARED["lin"] = Linearizer()
     return _SHARED["lin"]
+
+
+def holdable(q: Sequence[float], payload: float, parameters: Mapping[str, float] | None = None) -> bool:
+    """True if the actuators can hold the arm at rest at q with ``payload`` kg: the holding torque strictly inside
+    Table 3's bounds (:attr:`OperatingPoint.holdable`).  Elsewhere the FMU clamps the holding command, df/dtau
+    loses a column and the linear loop is meaningless (the arm cannot stay there at all)."""
+    params = {"m_payload": float(payload), **(parameters or {})}
+    lin = shared()
+    tau = lin.holding_torque(q, params)
+    lo = lin.get([f"tau_min[{i}]" for i in JOINTS], params)
+    hi = lin.get([f"tau_max[{i}]" for i in JOINTS], params)
+    return all(lo[i] < tau[i] < hi[i] for i in range(3))
 
 
 def linearise(

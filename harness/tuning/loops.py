@@ -16,7 +16,7 @@ Loop transfer of joint j: L_j = C_j P_j, broken at joint j's torque input, with 
 ``"free"`` (their torques fixed: the diagonal element of the 3 x 3 plant).  The outer operational-space loop
 (Fig. 7, P = 0.5 rad/s) is left open in L_j: it acts three decades below the velocity crossovers.  The
 closed-loop stability (``Margins.stable``, :func:`coupled_eigenvalues`) is that of the coupled three-joint loop
-*with* the outer loop, as in harness/stability.py.
+*with* the outer loop (:func:`coupled_eigenvalues`, :func:`spectral_radius`, :func:`fast_mode_radius`).
 
 Two evaluations of L_j, equal to ~1e-12 (tests/test_tuning.py):
 
@@ -46,10 +46,38 @@ from typing import TypeVar
 import control
 import numpy as np
 
-from ..controllers import PAPER_P, PIDGains
+from ..controllers import PAPER_P, PIDGains, filter_coefficients
 from ..kinematics import Geometry, jacobian
 from .linearise import OperatingPoint, shared
 from .margins import FreqResp, Margins, default_grid, margins, ss_freqresp
+
+__all__ = [
+    "MODAL_COND",
+    "N_INF_CONTINUOUS",
+    "OTHERS",
+    "JointLoops",
+    "Loop",
+    "PlantResponse",
+    "controller_matrices",
+    "coupled_eigenvalues",
+    "derivative_filter",
+    "fast_mode_radius",
+    "frequency_grid",
+    "frequency_variable",
+    "is_stable",
+    "joint_loop",
+    "joint_margins",
+    "largest_stable_step",
+    "loop_system",
+    "memo",
+    "outer_gain",
+    "pid_coefficients",
+    "pid_response",
+    "pid_tf",
+    "plant_matrices",
+    "spectral_radius",
+    "zoh",
+]
 
 N_INF_CONTINUOUS = 1e6
 """The derivative-filter bandwidth (rad/s) used for N = inf in continuous time (C(s) must be proper)."""
@@ -91,12 +119,11 @@ def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(sysd.A), np.asarray(sysd.B)
 
 
-def filter_coefficients(gains: PIDGains, h: float) -> tuple[float, np.ndarray]:
-    """(a, b) of the discrete derivative d_k = a d_{k-1} + b (x_k - x_{k-1}) as JointPIDs computes them."""
-    N = gains.derivative_filter
-    a = 0.0 if math.isinf(N) else 1.0 / (1.0 + N * h)
-    b = np.asarray(gains.kd, dtype=float) * (1.0 - a) / h
-    return a, b
+def derivative_filter(gains: PIDGains, h: float) -> tuple[float, np.ndarray]:
+    """(a, b) of the sampled derivative as JointPIDs runs it (:func:`harness.controllers.filter_coefficients`),
+    b as an array over the joints."""
+    a, b = filter_coefficients(gains.derivative_filter, gains.kd, h)
+    return a, np.asarray(b, dtype=float)
 
 
 def pid_tf(gains: PIDGains, joint: int, h: float | None = None) -> control.TransferFunction:
@@ -107,7 +134,7 @@ def pid_tf(gains: PIDGains, joint: int, h: float | None = None) -> control.Trans
         N = N_INF_CONTINUOUS if math.isinf(gains.derivative_filter) else gains.derivative_filter
         s = control.tf("s")
         return kp + ki / s + kd * N * s / (s + N)
-    a, b = filter_coefficients(gains, h)
+    a, b = derivative_filter(gains, h)
     z = control.tf([1.0, 0.0], [1.0], dt=h)
     return control.minreal(kp + ki * h / (z - 1) + b[j] * (z - 1) / (z - a), verbose=False)
 
@@ -120,7 +147,7 @@ def plant_matrices(op: OperatingPoint, h: float | None = None) -> tuple[np.ndarr
     return Ad, Bd, op.C
 
 
-def _controllers(gains: PIDGains, h: float | None) -> tuple[np.ndarray, ...]:
+def controller_matrices(gains: PIDGains, h: float | None) -> tuple[np.ndarray, ...]:
     """(Ac, Be, Bs, Cc, De, Ds) of the three PIDs, u = Cc xc + De e + Ds sigma with the PI part on the error e and
     the derivative on sigma (-qd or e).  Continuous: xi' = e, xf' = -N xf + sigma, u = kp e + ki xi +
     kd N (sigma - N xf).  Sampled: x1' = x1 + e, x2' = a x2 + sigma, u = kp e + ki h x1 + b sigma + b (a - 1) x2,
@@ -133,7 +160,7 @@ def _controllers(gains: PIDGains, h: float | None) -> tuple[np.ndarray, ...]:
         Cc = np.hstack([np.diag(ki), np.diag(-kd * N * N)])
         Ds = np.diag(kd * N)
     else:
-        a, b = filter_coefficients(gains, h)
+        a, b = derivative_filter(gains, h)
         Ac = np.block([[I3, Z], [Z, a * I3]])
         Cc = np.hstack([np.diag(ki * h), np.diag(b * (a - 1.0))])
         Ds = np.diag(b)
@@ -159,7 +186,7 @@ def loop_system(
     if others not in OTHERS:
         raise ValueError(f"others = {others!r}: one of {OTHERS}")
     Ap, Bp, _ = plant_matrices(op, h)
-    Ac, Be, Bs, Cc, De, Ds = _controllers(gains, h)
+    Ac, Be, Bs, Cc, De, Ds = controller_matrices(gains, h)
     K = np.zeros((3, 3)) if K is None else np.asarray(K, dtype=float)
     E = np.hstack([-K, -np.eye(3)])  # e = qd_ref - qd = -K dq - dqd
     S = np.hstack([np.zeros((3, 3)), -np.eye(3)]) if gains.derivative_on_measurement else E
@@ -313,7 +340,7 @@ def pid_coefficients(gains: PIDGains, h: float | None) -> tuple[np.ndarray, np.n
     if h is None:
         N = N_INF_CONTINUOUS if math.isinf(N) else N
         return kp, ki, kd * N, -N
-    _, b = filter_coefficients(gains, h)
+    _, b = derivative_filter(gains, h)
     return kp, ki * h, b, -1.0 if math.isinf(N) else -N * h / (1.0 + N * h)
 
 
@@ -403,29 +430,6 @@ class JointLoops:
         return margins(self.freqresp(joint), dt=self.dt, w=self.grid, sensitivity=sensitivity)
 
 
-def closed_loop_matrix(
-    Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, gains: PIDGains, h: float
-) -> np.ndarray:
-    """The 15 x 15 transition matrix of the coupled sampled loop, z = (dq, dqd, I, D_{k-1}, sigma_{k-1}):
-
-    e = -K dq - dqd; u = kp e + I + D; I' = I + ki h e; D = a D_{k-1} + b (sigma - sigma_{k-1}) with
-    sigma = e or -dqd; x' = A_d x + B_d u (harness/stability.py's model)."""
-    kp, ki = (np.diag(np.asarray(g, dtype=float)) for g in (gains.kp, gains.ki))
-    a, bv = filter_coefficients(gains, h)
-    b = np.diag(bv)
-    I3, Z3 = np.eye(3), np.zeros((3, 3))
-    Ce = np.hstack([-K, -I3, Z3, Z3, Z3])
-    Cs = np.hstack([Z3, -I3, Z3, Z3, Z3]) if gains.derivative_on_measurement else Ce
-    CI = np.hstack([Z3, Z3, I3, Z3, Z3])
-    CD = np.hstack([Z3, Z3, Z3, I3, Z3])
-    Csig = np.hstack([Z3, Z3, Z3, Z3, I3])
-    Dk = a * CD + b @ (Cs - Csig)
-    u = kp @ Ce + CI + Dk
-    X = np.hstack([Ad, np.zeros((6, 9))]) + Bd @ u
-    Inext = CI + ki * h @ Ce
-    return np.vstack([X, Inext, Dk, Cs])
-
-
 def joint_loop(
     op: OperatingPoint,
     gains: PIDGains,
@@ -465,6 +469,16 @@ def spectral_radius(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: 
                     P: Sequence[float] | None = PAPER_P) -> float:
     """The spectral radius of the coupled sampled loop at step h (< 1: stable)."""
     return float(np.abs(coupled_eigenvalues(op, gains, geometry, h, P)[0]))
+
+
+def fast_mode_radius(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float,
+                     P: Sequence[float] = PAPER_P) -> float:
+    """The largest |lambda| of the coupled sampled loop once the three outer-loop modes (|lambda| >= 1 - 2 max(P) h,
+    lambda ~= 1 - P_jj h: 0.999975 at h = 5e-5) are set aside: the stability margin of the joint PIDs, which the
+    spectral radius, just below 1 for any stable loop, does not show (an unstable loop shows in both)."""
+    lam = np.abs(coupled_eigenvalues(op, gains, geometry, h, P))
+    fast = lam[(lam < 1.0 - 2.0 * max(P) * h) | (lam > 1.0)]
+    return float(fast.max()) if fast.size else 0.0
 
 
 def largest_stable_step(

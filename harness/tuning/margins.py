@@ -34,6 +34,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+__all__ = [
+    "FreqResp",
+    "Margins",
+    "default_grid",
+    "margins",
+    "ss_freqresp",
+    "tf_freqresp",
+]
+
 FreqResp = Callable[[np.ndarray], np.ndarray]
 
 

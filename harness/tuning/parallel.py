@@ -28,6 +28,14 @@ from typing import Any, Protocol, TypeVar
 
 from .linearise import OperatingPoint
 
+__all__ = [
+    "CHUNKS_PER_WORKER",
+    "SINGLE_THREADED_BLAS",
+    "Advance",
+    "PointPool",
+    "default_workers",
+]
+
 T = TypeVar("T")
 
 SINGLE_THREADED_BLAS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}

@@ -18,6 +18,12 @@ import time
 from collections.abc import Callable
 from typing import TextIO
 
+__all__ = [
+    "LOG_INTERVAL",
+    "TTY_INTERVAL",
+    "Progress",
+]
+
 LOG_INTERVAL = 2.0
 """Seconds between two lines when the stream is not a terminal."""
 

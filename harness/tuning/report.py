@@ -16,6 +16,13 @@ from .loops import joint_loop
 from .margins import Margins, default_grid
 from .validate import linear_reference_step, step_metrics
 
+__all__ = [
+    "UNITS",
+    "margin_rows",
+    "margins_markdown",
+    "plot_loops",
+]
+
 UNITS = ("rad/s", "m/s", "rad/s")
 
 
@@ -33,7 +40,8 @@ def _where(op: OperatingPoint | None) -> str:
     return f"q = ({op.q[0]:.3f}, {op.q[1]:.3f}, {op.q[2]:.3f}), {op.payload:g} kg"
 
 
-def _rows(kind: str, worst: list[WorstCase]) -> list[str]:
+def margin_rows(kind: str, worst: list[WorstCase]) -> list[str]:
+    """The Markdown table rows of worst-case margins (one per joint) of one ``kind`` of loop."""
     rows = []
     for w in worst:
         assert w.pm and w.gm and w.ms and w.dm
@@ -61,8 +69,8 @@ def margins_markdown(a: GridAnalysis, title: str = "", pm: float = 60.0, gm_db: 
         "|---|---|---|---|---|---|---|---|---|",
     ]
     if a.continuous and a.continuous[0].pm is not None:
-        lines += _rows("continuous", a.continuous)
-    lines += _rows(f"sampled h = {a.h:g} s", a.sampled)
+        lines += margin_rows("continuous", a.continuous)
+    lines += margin_rows(f"sampled h = {a.h:g} s", a.sampled)
     lines.append("")
     for w in a.sampled:
         assert w.pm and w.gm and w.ms and w.dm

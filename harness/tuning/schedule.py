@@ -32,7 +32,27 @@ from ..schedule import Axes, GainSchedule
 from .analysis import PAYLOADS, Grid, WorstCase, point_margins
 from .linearise import OperatingPoint, shared
 from .loops import spectral_radius
-from .tune import Tuning, _fmt, tune
+from .tune import Tuning, toml_number, tune
+
+__all__ = [
+    "REPAIR_ROOM",
+    "REPAIR_SEEDS",
+    "SCHEDULE_EVERY",
+    "SCHEDULE_GRID",
+    "ScheduleAnalysis",
+    "analyse_schedule",
+    "margins_command",
+    "node_points",
+    "random_configurations",
+    "repair",
+    "schedule_axes",
+    "schedule_markdown",
+    "schedule_toml",
+    "tune_command",
+    "tune_node",
+    "tune_schedule",
+    "write_schedule",
+]
 
 SCHEDULE_GRID = Grid()
 """The schedule's nodes: the full analysis grid's 5 x 5 x 5 configurations (2 % inside the limits)."""
@@ -196,7 +216,7 @@ def schedule_toml(schedule: GainSchedule, comment: str = "") -> str:
     """The schedule as a gains file (docs/scenarios.md section 2: the ``[schedule]`` table)."""
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
     lines += [
-        f"derivative_filter = {_fmt(schedule.derivative_filter)}",
+        f"derivative_filter = {toml_number(schedule.derivative_filter)}",
         f"anti_windup = {'true' if schedule.anti_windup else 'false'}",
         f"derivative_on_measurement = {'true' if schedule.derivative_on_measurement else 'false'}",
         "",
@@ -204,10 +224,10 @@ def schedule_toml(schedule: GainSchedule, comment: str = "") -> str:
         f"every = {schedule.every}",
     ]
     for j, ax in enumerate(schedule.axes, start=1):
-        lines.append(f"q{j} = [{', '.join(_fmt(v) for v in ax)}]")
+        lines.append(f"q{j} = [{', '.join(toml_number(v) for v in ax)}]")
     for name in ("kp", "ki", "kd"):
         lines.append(f"{name} = [")
-        lines += [f"  [{', '.join(_fmt(v) for v in t)}]," for t in getattr(schedule, name)]
+        lines += [f"  [{', '.join(toml_number(v) for v in t)}]," for t in getattr(schedule, name)]
         lines.append("]")
     return "\n".join(lines) + "\n"
 
@@ -222,7 +242,7 @@ def write_schedule(path: str | Path, schedule: GainSchedule, comment: str = "") 
 
 def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: float = 10.0) -> str:
     """The worst margins per joint at the nodes and between them, and the coupled loop's stability."""
-    from .report import _rows
+    from .report import margin_rows
 
     lines = [f"## {title}", "",
              f"Step h = {a.h:g} s; frozen configurations at rest: {a.n_nodes} node x payload points, "
@@ -234,7 +254,7 @@ def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: 
     analysed = [(where, worst) for where, worst in (("nodes", a.nodes), ("between", a.between))
                 if all(w.pm is not None for w in worst)]
     for where, worst in analysed:
-        lines += _rows(where, worst)
+        lines += margin_rows(where, worst)
     lines.append("")
     for where, worst in analysed:
         ok = all(w.meets(pm, gm_db) for w in worst)

@@ -52,6 +52,19 @@ from .linearise import OperatingPoint, shared
 from .parallel import PointPool
 from .progress import Progress
 
+__all__ = [
+    "ALPHAS",
+    "RATIOS",
+    "Tuning",
+    "gains_toml",
+    "inertia_range",
+    "maximise_integral",
+    "pi_gains",
+    "toml_number",
+    "tune",
+    "write_gains",
+]
+
 ALPHAS = tuple(0.8 * 0.85**k for k in range(28))
 RATIOS = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)
 
@@ -207,7 +220,8 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
                   verified)
 
 
-def _fmt(v: float) -> str:
+def toml_number(v: float) -> str:
+    """A gain as a gains file writes it: the shortest repr that reads back exactly, ``inf`` for no filter."""
     if math.isinf(v):
         return "inf"
     return repr(float(v))
@@ -217,10 +231,10 @@ def gains_toml(gains: PIDGains, comment: str = "") -> str:
     """The gains as a ``[control] gains = "file.toml"`` file (harness.scenario's format)."""
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
     lines += [
-        f"kp = [{', '.join(_fmt(v) for v in gains.kp)}]",
-        f"ki = [{', '.join(_fmt(v) for v in gains.ki)}]",
-        f"kd = [{', '.join(_fmt(v) for v in gains.kd)}]",
-        f"derivative_filter = {_fmt(gains.derivative_filter)}",
+        f"kp = [{', '.join(toml_number(v) for v in gains.kp)}]",
+        f"ki = [{', '.join(toml_number(v) for v in gains.ki)}]",
+        f"kd = [{', '.join(toml_number(v) for v in gains.kd)}]",
+        f"derivative_filter = {toml_number(gains.derivative_filter)}",
         f"anti_windup = {'true' if gains.anti_windup else 'false'}",
         f"derivative_on_measurement = {'true' if gains.derivative_on_measurement else 'false'}",
     ]

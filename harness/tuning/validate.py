@@ -15,7 +15,16 @@ import numpy as np
 from ..controllers import JointPIDs, PIDGains
 from ..plant import QD, TAU_HOLD, Plant
 from .linearise import OperatingPoint
-from .loops import _controllers, plant_matrices
+from .loops import controller_matrices, plant_matrices
+
+__all__ = [
+    "StepMetrics",
+    "cosim_velocity_loops",
+    "decay_ratio",
+    "linear_reference_step",
+    "pulse_response",
+    "step_metrics",
+]
 
 
 @dataclass(frozen=True)
@@ -49,7 +58,7 @@ def linear_reference_step(
     """(t, qd) of the sampled linear loop (ZOH plant, the discrete PIDs) for a step of ``amplitude`` in joint
     ``joint``'s velocity reference at t = 0; qd is n x 3, sampled at t_k = k h (the master's outputs)."""
     Ap, Bp, Cp = plant_matrices(op, h)
-    Ac, Be, Bs, Cc, De, Ds = _controllers(gains, h)
+    Ac, Be, Bs, Cc, De, Ds = controller_matrices(gains, h)
     r = np.zeros(3)
     r[joint - 1] = amplitude
     x = np.zeros(6)
