@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -108,12 +108,7 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
                 raw.set_tau_cmd(hold[0], hold[1], hold[2])
                 raw.step(h)
 
-        variants = (with_lists, with_fmpy_functions, with_raw_calls)
-        samples: list[list[float]] = [[] for _ in variants]
-        for _ in range(repeats):  # interleaved, so drifts of the machine hit all alike
-            for run, out in zip(variants, samples, strict=True):
-                out.append(_median_seconds(run, 1))
-        a, b, r = (statistics.median(s) / steps * 1e6 for s in samples)
+        a, b, r = (t / steps * 1e6 for t in _interleaved((with_lists, with_fmpy_functions, with_raw_calls), repeats))
         return a, b, r
 
 
@@ -225,6 +220,106 @@ def _columns(rec: Recording, *names: str) -> list[tuple[float, ...]]:
     return list(zip(*(rec[name].tolist() for name in names), strict=True))
 
 
+@dataclass(frozen=True)
+class _Inputs:
+    """What each stage of the chain was fed in a run, per step (the generator: the flags and applied efforts of
+    the step before)."""
+
+    alpha: list[float]
+    q: list[tuple[float, ...]]
+    qd: list[tuple[float, ...]]
+    flags: list[tuple[bool, ...]]
+    tau: list[tuple[float, ...]]
+    s: list[float]
+    pose: list[tuple[float, ...]]
+    x_ref: list[tuple[float, ...]]
+    xd_ref: list[tuple[float, float, float]]
+    qd_ref: list[tuple[float, ...]]
+
+    @classmethod
+    def of(cls, rec: Recording, initial_flags: tuple[bool, ...], initial_tau: tuple[float, ...]) -> _Inputs:
+        s, sd = rec["s"].tolist(), rec["sd"].tolist()
+        xd_ref = []
+        for seg in rec.segments:
+            for k in range(seg.start, seg.stop):
+                b1, b2, b3 = seg.primitive.dbeta_ds(s[k])
+                xd_ref.append((b1 * sd[k], b2 * sd[k], b3 * sd[k]))
+        sat = [tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")]
+        return cls(
+            alpha=rec["alpha"].tolist(), q=_columns(rec, "q1", "q2", "q3"), qd=_columns(rec, "qd1", "qd2", "qd3"),
+            flags=[initial_flags, *sat[:-1]], tau=[initial_tau, *_columns(rec, "tau1", "tau2", "tau3")[:-1]], s=s,
+            pose=_columns(rec, "x", "y", "theta"), x_ref=_columns(rec, "x_ref", "y_ref", "theta_ref"), xd_ref=xd_ref,
+            qd_ref=_columns(rec, "qd_ref1", "qd_ref2", "qd_ref3"),
+        )  # fmt: skip
+
+
+def _generator_stage(
+    rec: Recording, inputs: _Inputs, control: Control, h: float, bounds: tuple[tuple[float, ...], ...],
+    paths: list[tuple[float, float, int]],
+) -> Callable[[], None]:  # fmt: skip
+    """The generators of each segment on the run's inputs, their paths left in ``paths``."""
+    i = inputs
+
+    def generators() -> None:
+        paths.clear()
+        for j, seg in enumerate(rec.segments):
+            step = make_generator(
+                control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j), bounds
+            ).step
+            paths.extend(step(i.alpha[k], i.q[k], i.qd[k], i.flags[k], i.tau[k]) for k in range(seg.start, seg.stop))
+
+    return generators
+
+
+def _primitive_stage(rec: Recording, s: list[float]) -> Callable[[], None]:
+    """beta and dbeta/ds of each segment's primitive at the run's s."""
+
+    def primitives() -> None:
+        for seg in rec.segments:
+            beta, dbeta_ds = seg.primitive.beta, seg.primitive.dbeta_ds
+            for k in range(seg.start, seg.stop):
+                beta(s[k])
+                dbeta_ds(s[k])
+
+    return primitives
+
+
+def _osc_stage(geom: Geometry, inputs: _Inputs, P: tuple[float, ...]) -> Callable[[], None]:
+    """The operational-space law on the run's signals."""
+    i = inputs
+
+    def osc() -> None:
+        for k in range(len(i.q)):
+            operational_space(geom, i.q[k], i.pose[k], i.x_ref[k], i.xd_ref[k], P)
+
+    return osc
+
+
+def _pid_stage(
+    control: Control, h: float, u0: tuple[float, float, float], bounds: tuple[tuple[float, ...], ...],
+    inputs: _Inputs,
+) -> Callable[[], None]:  # fmt: skip
+    """The PIDs on the run's velocity errors."""
+    lo, hi = bounds
+
+    def pids() -> None:
+        update = JointPIDs(control.gains, h, u0, lo, hi).update  # type: ignore[arg-type]
+        for (w1, w2, w3), (v1, v2, v3) in zip(inputs.qd_ref, inputs.qd, strict=True):
+            update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+
+    return pids
+
+
+def _interleaved(variants: Sequence[Callable[[], None]], repeats: int) -> list[float]:
+    """The median seconds of each variant over ``repeats`` rounds of one run each, interleaved, so that drifts of
+    the machine hit all alike."""
+    samples: list[list[float]] = [[] for _ in variants]
+    for _ in range(repeats):
+        for run, out in zip(variants, samples, strict=True):
+            out.append(_median_seconds(run, 1))
+    return [statistics.median(x) for x in samples]
+
+
 def python_split(
     plant: Plant,
     control: Control,
@@ -239,60 +334,18 @@ def python_split(
     reported after the step before, ``initial_flags`` at the start, and the efforts applied over the step before,
     ``initial_tau`` at the start), beta and dbeta/ds at the run's s, the
     operational-space law and the PIDs on the run's signals."""
-    q = _columns(rec, "q1", "q2", "q3")
-    qd = _columns(rec, "qd1", "qd2", "qd3")
-    pose = _columns(rec, "x", "y", "theta")
-    x_ref = _columns(rec, "x_ref", "y_ref", "theta_ref")
-    qd_ref = _columns(rec, "qd_ref1", "qd_ref2", "qd_ref3")
-    alpha, s, sd = rec["alpha"].tolist(), rec["s"].tolist(), rec["sd"].tolist()
-    flags = [initial_flags, *(tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")[:-1])]
-    tau = [initial_tau, *_columns(rec, "tau1", "tau2", "tau3")[:-1]]
+    inputs = _Inputs.of(rec, initial_flags, initial_tau)
     bounds = tau_bounds(plant)
-    paths: list[tuple[float, float, int]] = []
-    xd_ref: list[tuple[float, float, float]] = []
-    for seg in rec.segments:
-        dbeta_ds = seg.primitive.dbeta_ds
-        for k in range(seg.start, seg.stop):
-            b1, b2, b3 = dbeta_ds(s[k])
-            xd_ref.append((b1 * sd[k], b2 * sd[k], b3 * sd[k]))
-
-    def generators() -> None:
-        paths.clear()
-        for j, seg in enumerate(rec.segments):
-            step = make_generator(
-                control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j), bounds
-            ).step
-            paths.extend(step(alpha[k], q[k], qd[k], flags[k], tau[k]) for k in range(seg.start, seg.stop))
-
-    def primitives() -> None:
-        for seg in rec.segments:
-            beta, dbeta_ds = seg.primitive.beta, seg.primitive.dbeta_ds
-            for k in range(seg.start, seg.stop):
-                beta(s[k])
-                dbeta_ds(s[k])
-
-    geom = Geometry.from_model_description(plant.model_description)
-    P = tuple(control.P)
-
-    def osc() -> None:
-        for k in range(len(rec)):
-            operational_space(geom, q[k], pose[k], x_ref[k], xd_ref[k], P)
-
     u0 = (plant.output("tau_hold[1]"), plant.output("tau_hold[2]"), plant.output("tau_hold[3]"))
-    lo, hi = bounds
-
-    def pids() -> None:
-        update = JointPIDs(control.gains, h, u0, lo, hi).update
-        for (w1, w2, w3), (v1, v2, v3) in zip(qd_ref, qd, strict=True):
-            update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
-
-    stages = (generators, primitives, osc, pids)
-    samples: list[list[float]] = [[] for _ in stages]
-    for _ in range(repeats):  # interleaved, as everywhere here
-        for run, out in zip(stages, samples, strict=True):
-            out.append(_median_seconds(run, 1))
-    recorded = list(zip(s, sd, rec["i_star"].astype(int).tolist(), strict=True))
-    g, p, o, c = (statistics.median(x) / len(rec) * 1e6 for x in samples)
+    paths: list[tuple[float, float, int]] = []
+    stages = (
+        _generator_stage(rec, inputs, control, h, bounds, paths),
+        _primitive_stage(rec, inputs.s),
+        _osc_stage(Geometry.from_model_description(plant.model_description), inputs, tuple(control.P)),
+        _pid_stage(control, h, u0, bounds, inputs),
+    )
+    g, p, o, c = (t / len(rec) * 1e6 for t in _interleaved(stages, repeats))
+    recorded = list(zip(inputs.s, rec["sd"].tolist(), rec["i_star"].astype(int).tolist(), strict=True))
     return PythonSplit(g, p, o, c, generator_identical=paths == recorded)
 
 

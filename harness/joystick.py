@@ -533,6 +533,49 @@ class Joystick:
         return alpha * self.s_bar[mode]
 
 
+def _csv_header(row: list[str], at_line: str) -> dict[str, int]:
+    """The column of each of CSV_COLUMNS in a joystick CSV's header row; ValueError for an unknown, missing or
+    repeated column."""
+    header = [c.strip().lower() for c in row]
+    for c in header:
+        if c not in CSV_COLUMNS:
+            raise ValueError(
+                f"{at_line}: unknown column {c!r} in the header {','.join(row)!r}; expected a header line "
+                f"with the columns {','.join(CSV_COLUMNS)}"
+            )
+    for c in CSV_COLUMNS:
+        if header.count(c) != 1:
+            raise ValueError(
+                f"{at_line}: the header {','.join(row)!r} must name the column {c!r} exactly once "
+                f"(expected {','.join(CSV_COLUMNS)})"
+            )
+    return {c: header.index(c) for c in CSV_COLUMNS}
+
+
+def _csv_rows(path: Path) -> tuple[dict[str, int] | None, list[tuple[int, list[str]]]]:
+    """The header's columns (None: no header) and the (line, fields) of each data row of a joystick CSV, blank
+    lines and ``#`` comments skipped; ValueError for a row with the wrong number of fields or no CSV at all."""
+    reader = csv.reader(io.StringIO(read_text(path), newline=""))
+    col: dict[str, int] | None = None
+    rows: list[tuple[int, list[str]]] = []
+    try:
+        for row in reader:
+            if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
+                continue
+            if col is None:
+                col = _csv_header(row, f"{path} line {reader.line_num}")
+            elif len(row) != len(col):
+                raise ValueError(
+                    f"{path} line {reader.line_num}: {len(row)} fields {','.join(row)!r}, expected {len(col)} "
+                    f"({','.join(sorted(col, key=col.__getitem__))})"
+                )
+            else:
+                rows.append((reader.line_num, row))
+    except csv.Error as e:  # a field over the csv module's limit (128 KiB), a NUL byte
+        raise ValueError(f"{path} line {reader.line_num}: not a CSV line: {e}") from None
+    return col, rows
+
+
 def read_csv(path: str | os.PathLike[str]) -> Schedule:
     """Read a joystick CSV file: a header line naming the columns time, mode, alpha (any order, any case), then
     one point per line.  Blank lines and lines starting with ``#`` are skipped.
@@ -542,49 +585,13 @@ def read_csv(path: str | os.PathLike[str]) -> Schedule:
     times that do not increase, an unknown mode, and a mode switch with alpha != 0.
     """
     path = Path(path)
-    times: list[str] = []
-    modes: list[str] = []
-    alphas: list[str] = []
-    lines: list[int] = []
-    reader = csv.reader(io.StringIO(read_text(path), newline=""))
-    header: list[str] | None = None
-    col: dict[str, int] = {}
-    try:
-        for row in reader:
-            if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
-                continue
-            if header is None:
-                header = [c.strip().lower() for c in row]
-                at_line = f"{path} line {reader.line_num}"
-                for c in header:
-                    if c not in CSV_COLUMNS:
-                        raise ValueError(
-                            f"{at_line}: unknown column {c!r} in the header {','.join(row)!r}; expected a header line "
-                            f"with the columns {','.join(CSV_COLUMNS)}"
-                        )
-                for c in CSV_COLUMNS:
-                    if header.count(c) != 1:
-                        raise ValueError(
-                            f"{at_line}: the header {','.join(row)!r} must name the column {c!r} exactly once "
-                            f"(expected {','.join(CSV_COLUMNS)})"
-                        )
-                col = {c: header.index(c) for c in CSV_COLUMNS}
-                continue
-            if len(row) != len(header):
-                raise ValueError(
-                    f"{path} line {reader.line_num}: {len(row)} fields {','.join(row)!r}, expected {len(header)} "
-                    f"({','.join(header)})"
-                )
-            times.append(row[col["time"]].strip())
-            modes.append(row[col["mode"]].strip())
-            alphas.append(row[col["alpha"]].strip())
-            lines.append(reader.line_num)
-    except csv.Error as e:  # a field over the csv module's limit (128 KiB), a NUL byte
-        raise ValueError(f"{path} line {reader.line_num}: not a CSV line: {e}") from None
-    if header is None:
+    col, rows = _csv_rows(path)
+    if col is None:
         raise ValueError(f"{path}: the file is empty; expected a header line {','.join(CSV_COLUMNS)} and data rows")
-    if not lines:
+    if not rows:
         raise ValueError(f"{path}: the file has a header but no data rows")
+    times, modes, alphas = ([row[col[c]].strip() for _, row in rows] for c in ("time", "mode", "alpha"))
+    lines = [line for line, _ in rows]
 
     def where(k: int) -> str:
         return f"{path}" if k < 0 else f"{path} line {lines[k]}"

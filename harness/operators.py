@@ -65,6 +65,13 @@ class Operator:
     def __post_init__(self) -> None:
         if self.family not in FAMILIES:
             raise ValueError(f"operator family {self.family!r} is not one of {', '.join(FAMILIES)}")
+        self._check_stick()
+        self._check_times()
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
+
+    def _check_stick(self) -> None:
+        """direction 1 or -1, amplitude in (0, 1], neither a boolean."""
         for name in ("direction", "amplitude"):  # True == 1 in Python: a boolean would pass the range checks
             if isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be a number")
@@ -72,6 +79,9 @@ class Operator:
             raise ValueError(f"direction = {self.direction!r} must be 1 or -1")
         if not 0.0 < self.amplitude <= 1.0:
             raise ValueError(f"amplitude = {self.amplitude!r} must be in (0, 1]")
+
+    def _check_times(self) -> None:
+        """Every time, rate and spread a finite number >= 0; frequency, periods and dt > 0; rest >= MIN_REST."""
         for name in ("t_start", "t_ramp", "hold", "gap", "frequency", "periods", "dt", "sigma", "rest"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -83,8 +93,6 @@ class Operator:
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be positive")
         if self.rest < MIN_REST:
             raise ValueError(f"rest = {self.rest!r}: every operator ends with the stick released >= {MIN_REST} s")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"seed = {self.seed!r} must be a non-negative integer")
 
     def _points(self) -> list[tuple[float, float]]:
         """The breakpoints (t, alpha) up to the release (the last one at alpha = 0)."""

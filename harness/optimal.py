@@ -587,7 +587,7 @@ def optimal_traversal(
 
     The path is the segment's primitive (Section 4) from where it starts (the scenario's start for the first
     segment, the previous segment's target after that, as :func:`harness.verdict.reachable` walks it) to s_target.
-    ``linearizer``: a :class:`~harness.tuning.linearise.Linearizer` (or LinearisedPlant) to reuse across calls (a
+    ``linearizer``: a :class:`~harness.tuning.linearise.Linearizer` to reuse across calls (a
     sweep); by default one is made and closed here.  ``gridpoints``: grid intervals (default: see
     :func:`_grid_size`).
 
@@ -597,21 +597,7 @@ def optimal_traversal(
     FMU refuses the parameters.
     """
     _toppra()  # fail early and clearly without it
-    segments = scenario.segments()
-    targeted = [k for k in range(len(segments)) if scenario.target(k) is not None]
-    if segment is None:
-        if not targeted:
-            raise NoTargetError(
-                f"scenario {scenario.name!r} has no target (target.s): the time-optimal traversal needs the end of "
-                "the path; give a segment a target"
-            )
-        segment = targeted[-1]
-    if not 0 <= segment < len(segments):
-        raise ValueError(f"scenario {scenario.name!r} has {len(segments)} segment(s); no segment {segment}")
-    s_target = scenario.target(segment)
-    mode = segments[segment].mode
-    if s_target is None:
-        raise NoTargetError(f"segment {segment} ({mode}) of scenario {scenario.name!r} has no target (target.s)")
+    segment, s_target, mode = _target_segment(scenario, segment)
     s_bar = float(scenario.joystick.s_bar[mode])
 
     md = scenario.resolved_model_description()
@@ -636,15 +622,9 @@ def optimal_traversal(
     s = sign * u
     s[0] = 0.0  # not -0.0
     # Joint ranges first (also keeps the FMU's end stops, which act outside them, out of the dynamics).
-    for k, sk in enumerate(s):
-        try:
-            bad = limit_violations(geom, prim.q_of_s(float(sk)), tol=0.0)
-        except KinematicsError as e:
-            bad = [e]
-        if bad:
-            if k == 0:
-                return _failed(segment, mode, s_target, s_bar, f"the path starts outside the joint ranges: {bad[0]}")
-            return _failed(segment, mode, s_target, s_bar, _leaves_range(geom, prim, float(s[k - 1]), float(sk)))
+    why = _range_failure(geom, prim, s)
+    if why:
+        return _failed(segment, mode, s_target, s_bar, why)
     try:
         q, dq, ddq = _sample(prim, s)
     except (KinematicsError, PrimitiveError) as e:
@@ -658,18 +638,9 @@ def optimal_traversal(
     try:
         params = {**scenario.parameters, **{f"kf[{i}]": 0.0 for i in JOINTS}}
         inv_dyn = FMUInverseDynamics(lin, params, lo, hi)
-        # Holding at rest (friction does not act at rest, so the kf = 0 instance gives the true holding torque).
-        zero = np.zeros(3)
-        for k in range(n + 1):
-            hold = inv_dyn(q[k], zero, zero)
-            out = np.flatnonzero(~((lo < hold) & (hold < hi)))
-            if out.size:
-                j = int(out[0])
-                return _failed(
-                    segment, mode, s_target, s_bar,
-                    f"the arm cannot hold the point s = {s[k]:.4g}: joint {j + 1} needs {hold[j]:.5g} {_EFFORT[j]} at "
-                    f"rest, outside Table 3's [{lo[j]:.5g}, {hi[j]:.5g}] {_EFFORT[j]}",
-                )  # fmt: skip
+        why = _holding_failure(inv_dyn, q, s, lo, hi)
+        if why:
+            return _failed(segment, mode, s_target, s_bar, why)
         # The friction torque kf q'(s) sd is bounded by phi = kf |q'(s)| s_bar at each gridpoint.
         per_speed = kf * path.dq  # friction per unit of du/dt
         phi = np.abs(per_speed) * s_bar
@@ -702,6 +673,56 @@ def optimal_traversal(
         friction_margin=_triple(phi.max(axis=0)),
         primitive=prim,
     )
+
+
+def _target_segment(scenario: Scenario, segment: int | None) -> tuple[int, float, str]:
+    """(segment, its s_target, its mode) of the traversal: ``segment`` (None: the last with a target); ValueError
+    for no such segment, NoTargetError for one without a target."""
+    segments = scenario.segments()
+    if segment is None:
+        targeted = [k for k in range(len(segments)) if scenario.target(k) is not None]
+        if not targeted:
+            raise NoTargetError(
+                f"scenario {scenario.name!r} has no target (target.s): the time-optimal traversal needs the end of "
+                "the path; give a segment a target"
+            )
+        segment = targeted[-1]
+    if not 0 <= segment < len(segments):
+        raise ValueError(f"scenario {scenario.name!r} has {len(segments)} segment(s); no segment {segment}")
+    s_target = scenario.target(segment)
+    mode = segments[segment].mode
+    if s_target is None:
+        raise NoTargetError(f"segment {segment} ({mode}) of scenario {scenario.name!r} has no target (target.s)")
+    return segment, s_target, mode
+
+
+def _range_failure(geom: Geometry, prim: Primitive, s: np.ndarray) -> str:
+    """Why the path's gridpoints ``s`` leave Table 3's joint ranges ("" if they do not)."""
+    for k, sk in enumerate(s):
+        try:
+            bad = limit_violations(geom, prim.q_of_s(float(sk)), tol=0.0)
+        except KinematicsError as e:
+            bad = [e]
+        if bad:
+            if k == 0:
+                return f"the path starts outside the joint ranges: {bad[0]}"
+            return _leaves_range(geom, prim, float(s[k - 1]), float(sk))
+    return ""
+
+
+def _holding_failure(inv_dyn: FMUInverseDynamics, q: np.ndarray, s: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray) -> str:  # fmt: skip
+    """Why the arm cannot be held at rest at a gridpoint ("" if it can everywhere); friction does not act at rest,
+    so the kf = 0 instance gives the true holding torque."""
+    zero = np.zeros(3)
+    for k in range(len(s)):
+        hold = inv_dyn(q[k], zero, zero)
+        out = np.flatnonzero(~((lo < hold) & (hold < hi)))
+        if out.size:
+            j = int(out[0])
+            return (f"the arm cannot hold the point s = {s[k]:.4g}: joint {j + 1} needs {hold[j]:.5g} {_EFFORT[j]} at "
+                    f"rest, outside Table 3's [{lo[j]:.5g}, {hi[j]:.5g}] {_EFFORT[j]}")  # fmt: skip
+    return ""
 
 
 def _triple(v: np.ndarray) -> tuple[float, float, float]:

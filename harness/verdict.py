@@ -177,41 +177,13 @@ def judge(
     end_stop = bool(np.any(q < np.array(geom.q_min)) or np.any(q > np.array(geom.q_max)))
     max_dev = float(rec.deviation.max()) if n else 0.0
 
-    targeted = [(k, seg) for k, seg in enumerate(rec.segments) if scenario.target(k) is not None]
-    reached: bool | None = None
-    asked: bool | None = None
-    at_edge: bool | None = None
-    edge_s = math.nan
-    edge_text = ""
-    t_target = math.nan
-    if targeted:
+    if any(scenario.target(k) is not None for k in range(len(rec.segments))):
         if reachable_target is None:
             reachable_target = reachable(scenario, holding)
-        reached = True
-        asked = True
-        at_edge = False
-        for k, seg in targeted:
-            edge = seg.edge
-            if edge is not None:
-                at_edge, edge_s = True, edge.s
-                edge_text = f"s = {edge.s:.4f}: {edge.reason}"
-            rows = np.arange(seg.start, seg.stop)
-            asked = asked and _asked(rec["alpha"][rows], scenario.joystick.s_bar[seg.mode] * h,
-                                     scenario.path_range(k), float(scenario.target(k)))  # fmt: skip
-            err = _target_error(rec, seg.primitive, rows, float(scenario.target(k)), geom.delta_y)
-            there = (err <= ACCURACY) & resting[rows]
-            if not there[-1]:
-                reached = False
-                t_target = math.nan
-                continue
-            # The first row from which the tool stays at the target to the segment's end.
-            away = np.flatnonzero(~there)
-            first = int(away[-1]) + 1 if len(away) else 0
-            pushed = np.flatnonzero(rec["alpha"][rows] != 0.0)
-            t0 = rec["t"][rows[pushed[0]]] if len(pushed) else rec["t"][rows[0]]
-            t_target = float(rec["t"][rows[first]] - t0)
+        target = _target_outcome(rec, scenario, geom, resting)
     else:
-        reachable_target = None
+        reachable_target, target = None, _TargetOutcome()
+    reached, asked, at_edge = target.reached, target.asked, target.at_edge
 
     follow, stop = _following(rec, scenario)
     v = Verdict(
@@ -224,8 +196,8 @@ def judge(
         target_asked=asked,
         target_reachable=reachable_target,
         stopped_at_edge=at_edge,
-        edge_s=edge_s,
-        time_to_target=t_target,
+        edge_s=target.edge_s,
+        time_to_target=target.time_to_target,
         follow_rms=follow,
         stop_distance=stop,
         peak_effort1=float(peak[0]),
@@ -237,10 +209,17 @@ def judge(
         end_stop=end_stop,
         runaway=max_dev > RUNAWAY,
         wall_time=wall_time,
-        edge=edge_text,
+        edge=target.edge_text,
     )
-    # Each failure is "kind: detail"; summaries count the kinds.
-    if not math.isfinite(max_dev) or not np.all(np.isfinite(rec.data)):
+    _add_failures(v, max_dev, finite=math.isfinite(max_dev) and bool(np.all(np.isfinite(rec.data))))
+    return v
+
+
+def _add_failures(v: Verdict, max_dev: float, finite: bool) -> None:
+    """The verdict's failures, each "kind: detail" (summaries count the kinds); ``max_dev`` the largest deviation
+    (m)."""
+    reached, reachable_target, asked = v.target_reached, v.target_reachable, v.target_asked
+    if not finite:
         v.failures.append("non-finite: signals that are NaN or infinite")
     if v.runaway:
         v.failures.append(f"runaway: {v.max_deviation_mm:.1f} mm off the path")
@@ -248,15 +227,59 @@ def judge(
         v.failures.append(f"off the path: {v.max_deviation_mm:.3f} mm (more than {1e3 * ACCURACY:g} mm)")
     if v.end_tracking_error_mm > 1e3 * ACCURACY:
         v.failures.append(f"tracking: ends {v.end_tracking_error_mm:.3f} mm from its reference point")
-    if end_stop:
+    if v.end_stop:
         v.failures.append("end stop: a joint left its Table 3 range")
     if not v.end_at_rest:
         v.failures.append("moving: not at rest at the end")
     if reached is False and reachable_target and asked:
         v.failures.append("target: the operator asked for a reachable target and the tool did not get there")
-    if reached is False and reachable_target is False and asked and not at_edge:
+    if reached is False and reachable_target is False and asked and not v.stopped_at_edge:
         v.failures.append("edge: the target is beyond what the arm can reach or hold and no edge was reported")
-    return v
+
+
+@dataclass(frozen=True)
+class _TargetOutcome:
+    """How a run did against its targets (None / nan / "": no target)."""
+
+    reached: bool | None = None
+    asked: bool | None = None
+    at_edge: bool | None = None
+    edge_s: float = math.nan
+    edge_text: str = ""
+    time_to_target: float = math.nan
+
+
+def _target_outcome(rec: Recording, scenario: Scenario, geom: Geometry, resting: np.ndarray) -> _TargetOutcome:
+    """Whether every targeted segment ended at rest at its target, whether the operator asked for it, where a
+    generator stopped at an edge, and the time from the last targeted segment's first push to its staying at the
+    target."""
+    reached, asked, at_edge = True, True, False
+    edge_s, edge_text, t_target = math.nan, "", math.nan
+    for k, seg in enumerate(rec.segments):
+        s_target = scenario.target(k)
+        if s_target is None:
+            continue
+        if seg.edge is not None:
+            at_edge, edge_s, edge_text = True, seg.edge.s, f"s = {seg.edge.s:.4f}: {seg.edge.reason}"
+        rows = np.arange(seg.start, seg.stop)
+        asked = asked and _asked(rec["alpha"][rows], scenario.joystick.s_bar[seg.mode] * scenario.step,
+                                 scenario.path_range(k), float(s_target))  # fmt: skip
+        there = (_target_error(rec, seg.primitive, rows, float(s_target), geom.delta_y) <= ACCURACY) & resting[rows]
+        if not there[-1]:
+            reached, t_target = False, math.nan
+            continue
+        t_target = _time_to_target(rec, rows, there)
+    return _TargetOutcome(reached, asked, at_edge, edge_s, edge_text, t_target)
+
+
+def _time_to_target(rec: Recording, rows: np.ndarray, there: np.ndarray) -> float:
+    """From the segment's first push of the stick (or its start) to the first row from which the tool stays at
+    the target to the segment's end."""
+    away = np.flatnonzero(~there)
+    first = int(away[-1]) + 1 if len(away) else 0
+    pushed = np.flatnonzero(rec["alpha"][rows] != 0.0)
+    t0 = rec["t"][rows[pushed[0]]] if len(pushed) else rec["t"][rows[0]]
+    return float(rec["t"][rows[first]] - t0)
 
 
 def _following(rec: Recording, scenario: Scenario) -> tuple[float, float]:

@@ -612,8 +612,15 @@ def _toml_literal(text: str) -> Any:
 
 def test_documented_defaults(recording: Recording) -> None:
     """A default the docs give as a literal is the parser's (or the dataclass's the parser defers to)."""
-    wrong: list[str] = []
     places = _places(recording)
+    wrong = [*_wrong_table_defaults(places), *_wrong_gains_defaults(), *_wrong_operator_defaults(),
+             *_wrong_profile_defaults(), *_wrong_joint_box_defaults(places)]  # fmt: skip
+    assert not wrong, "\n".join(wrong)
+
+
+def _wrong_table_defaults(places: dict[Place, list[Asked]]) -> list[str]:
+    """The scenario and sweep tables' defaults against the parsers'."""
+    wrong = []
     for table_name, table in (("scenario", _scenario_table()), ("sweep", _sweep_table())):
         col = table.column("default")
         for row in table.rows:
@@ -628,6 +635,12 @@ def test_documented_defaults(recording: Recording) -> None:
             parser = [v for v in given.values() if v is not REQUIRED and v is not None]
             if doc is not REQUIRED and parser and any(_normalised(v) != doc for v in parser):
                 wrong.append(f"{table_name}: {name}: documented default {doc!r}, the parser's {parser!r}")
+    return wrong
+
+
+def _wrong_gains_defaults() -> list[str]:
+    """The gains table's defaults against PIDGains'."""
+    wrong = []
     pid = {f.name: f.default for f in dataclasses.fields(PIDGains)}
     for row in _gains_table().rows:
         (name,) = _ticked(row[0])
@@ -636,6 +649,12 @@ def test_documented_defaults(recording: Recording) -> None:
         doc = _toml_literal(_ticked(row[_gains_table().column("default")])[0])
         if doc != pid[name]:
             wrong.append(f"gains: {name}: documented default {doc!r}, PIDGains' {pid[name]!r}")
+    return wrong
+
+
+def _wrong_operator_defaults() -> list[str]:
+    """The operator table's plain-number defaults against Operator's."""
+    wrong = []
     operator = {f.name: f.default for f in dataclasses.fields(Operator)}
     for row in _operator_table().rows:
         (name,) = _ticked(row[0])
@@ -643,6 +662,12 @@ def test_documented_defaults(recording: Recording) -> None:
         # Only plain numbers: the sweep sets hold, direction and seed per case (as the docs say in words).
         if re.fullmatch(r"[-+\d.e]+", cell) and float(cell) != operator[name]:
             wrong.append(f"operator: {name}: documented default {cell}, Operator's {operator[name]!r}")
+    return wrong
+
+
+def _wrong_profile_defaults() -> list[str]:
+    """The profile kinds' documented defaults (and required keys) against the classes'."""
+    wrong = []
     for row in _profile_table().rows:
         (kind,) = _ticked(row[0])
         if kind not in PROFILE_KINDS:
@@ -655,12 +680,17 @@ def test_documented_defaults(recording: Recording) -> None:
                 wrong.append(f"profile {kind}: {name}: documented default {marked[name]}, the class's {f.default!r}")
             if name not in marked and f.default is not dataclasses.MISSING:
                 wrong.append(f"profile {kind}: {name}: documented as required, the class's default is {f.default!r}")
-    box = _toml_literal(_joint_box_value())
-    for name, doc in box.items():
+    return wrong
+
+
+def _wrong_joint_box_defaults(places: dict[Place, list[Asked]]) -> list[str]:
+    """The joint_box value's documented defaults against the parser's."""
+    wrong = []
+    for name, doc in _toml_literal(_joint_box_value()).items():
         parser = {a.default for a in places[("joint_box", name)]}
         if parser != {doc}:
             wrong.append(f"joint_box: {name}: documented default {doc!r}, the parser's {parser!r}")
-    assert not wrong, "\n".join(wrong)
+    return wrong
 
 
 # ---- every example parses ------------------------------------------------------------------------------------------

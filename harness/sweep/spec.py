@@ -198,41 +198,11 @@ class SweepSpec:
         return data
 
     def _template(self, data: dict[str, Any], case: Mapping[str, Any], sample: int) -> None:
-        joystick = data.get("joystick", {})
-        s_bars = dict(joystick.get("s_bar", {}))
-        mode = case.get("primitive")
-        if mode is None:
-            if len(s_bars) != 1:
-                raise self._error("case.primitive", "missing: the base scenario has no single mode to keep")
-            mode = next(iter(s_bars))
-        s_bar = case.get("s_bar", s_bars.get(mode))
-        if s_bar is None:
-            raise self._error("case.s_bar", f"missing: the base scenario has no s_bar for {mode}")
-        distance = case.get("distance")
-        if distance is None:
-            target = data.get("target", {}).get("s")
-            if isinstance(target, list) and len(target) != 1:
-                raise self._error(
-                    "case.distance", f"missing: the base scenario's target.s has {len(target)} entries; a case with a "
-                    "built stick has one segment, so give its distance",
-                )  # fmt: skip
-            distance = target[0] if isinstance(target, list) else target
-        params = {k[len("operator.") :]: v for k, v in case.items() if k.startswith("operator.")}
-        family = params.pop("family", None)
-        if family is None:
-            raise self._error("case.operator.family", f"missing: one of {', '.join(FAMILIES)}")
-        if isinstance(distance, (int, float)) and not isinstance(distance, bool) and distance != 0.0:
-            params.setdefault("direction", math.copysign(1.0, distance))
-        if "hold" not in params:
-            amp = float(params.get("amplitude", 1.0))
-            travel = abs(float(distance)) / (amp * float(s_bar)) if isinstance(distance, (int, float)) else 0.0
-            params["hold"] = _HOLD_FACTOR * travel + _HOLD_EXTRA
-        if family == "random_walk" and "seed" not in params:
-            params["seed"] = int(np.random.Generator(np.random.PCG64([self.seed or 0, sample, 2])).integers(2**31))
-        try:
-            op = Operator(family=family, **{k: v if k == "seed" else _num(v) for k, v in params.items()})
-        except (TypeError, ValueError) as e:
-            raise self._error("operator", str(e)) from None
+        """A case's stick built from its operator family: one mode, its s_bar, the distance to go (the base's
+        target when the case gives none), the operator's profile and the duration it takes."""
+        mode, s_bar = self._mode_and_s_bar(data, case)
+        distance = self._distance(data, case)
+        op = self._operator(case, distance, s_bar, sample)
         profile = op.profile(mode)
         step = data.get("step")
         if not isinstance(step, (int, float)) or isinstance(step, bool) or not step > 0:
@@ -246,6 +216,52 @@ class SweepSpec:
             data.pop("target", None)
         else:
             data["target"] = {"s": [distance]}
+
+    def _mode_and_s_bar(self, data: Mapping[str, Any], case: Mapping[str, Any]) -> tuple[str, Any]:
+        """The case's primitive (the base's only mode if the case names none) and its s_bar."""
+        s_bars = dict(data.get("joystick", {}).get("s_bar", {}))
+        mode = case.get("primitive")
+        if mode is None:
+            if len(s_bars) != 1:
+                raise self._error("case.primitive", "missing: the base scenario has no single mode to keep")
+            mode = next(iter(s_bars))
+        s_bar = case.get("s_bar", s_bars.get(mode))
+        if s_bar is None:
+            raise self._error("case.s_bar", f"missing: the base scenario has no s_bar for {mode}")
+        return mode, s_bar
+
+    def _distance(self, data: Mapping[str, Any], case: Mapping[str, Any]) -> Any:
+        """The case's distance, or the base scenario's single target (None: neither has one)."""
+        distance = case.get("distance")
+        if distance is not None:
+            return distance
+        target = data.get("target", {}).get("s")
+        if isinstance(target, list) and len(target) != 1:
+            raise self._error(
+                "case.distance", f"missing: the base scenario's target.s has {len(target)} entries; a case with a "
+                "built stick has one segment, so give its distance",
+            )  # fmt: skip
+        return target[0] if isinstance(target, list) else target
+
+    def _operator(self, case: Mapping[str, Any], distance: Any, s_bar: Any, sample: int) -> Operator:
+        """The case's operator: its family and parameters, the direction of the distance, a hold long enough to
+        get there, a random walk's seed from the sweep's seed and the sample."""
+        params = {k[len("operator.") :]: v for k, v in case.items() if k.startswith("operator.")}
+        family = params.pop("family", None)
+        if family is None:
+            raise self._error("case.operator.family", f"missing: one of {', '.join(FAMILIES)}")
+        if isinstance(distance, (int, float)) and not isinstance(distance, bool) and distance != 0.0:
+            params.setdefault("direction", math.copysign(1.0, distance))
+        if "hold" not in params:
+            amp = float(params.get("amplitude", 1.0))
+            travel = abs(float(distance)) / (amp * float(s_bar)) if isinstance(distance, (int, float)) else 0.0
+            params["hold"] = _HOLD_FACTOR * travel + _HOLD_EXTRA
+        if family == "random_walk" and "seed" not in params:
+            params["seed"] = int(np.random.Generator(np.random.PCG64([self.seed or 0, sample, 2])).integers(2**31))
+        try:
+            return Operator(family=family, **{k: v if k == "seed" else _num(v) for k, v in params.items()})
+        except (TypeError, ValueError) as e:
+            raise self._error("operator", str(e)) from None
 
     def _draw_pose(
         self, axis: Axis, data: Mapping[str, Any], rng: np.random.Generator, holding: Any, index: int
@@ -437,6 +453,19 @@ def parse_sweep(data: Mapping[str, Any], folder: Path, source: str, default_name
         raise top.error("axis", "expected [[axis]] tables")
     axes = tuple(_axis(TomlTable(a, source, f"axis[{k}].")) for k, a in enumerate(axes_raw))
     top.finish()
+    _check_axes(source, axes, case)
+    samples = _samples(top, axes, seed, samples)
+    digest = hashlib.sha256(json.dumps([data, str(base)], sort_keys=True, default=str).encode()).hexdigest()[:16]
+    spec = SweepSpec(name, description, source, base, str(base_dir), case, axes, seed, samples, digest)
+    n = spec.count()
+    if n > _MAX_CASES:
+        raise ScenarioError(f"{source}: {n} cases; a sweep has at most {_MAX_CASES}")
+    return spec
+
+
+def _check_axes(source: str, axes: tuple[Axis, ...], case: Mapping[str, Any]) -> None:
+    """Axes that fit together and with [case]: no key swept twice, case values of their keys' kinds, zipped axes
+    of one length, no duration axis where the operator sets the duration."""
     keys = [a.key for a in axes]
     dup = next((k for k in keys if keys.count(k) > 1), None)
     if dup is not None:
@@ -453,21 +482,19 @@ def parse_sweep(data: Mapping[str, Any], folder: Path, source: str, default_name
             raise ScenarioError(f"{source}: axis {a.key}: zip {a.zip!r} joins axes of different lengths")
     if "duration" in keys and any(k in _TEMPLATE_KEYS for k in (*keys, *case)):
         raise ScenarioError(f"{source}: axis duration: the operator sets a case's duration (its release + rest)")
-    has_random = any(a.random for a in axes)
-    if has_random:
-        if seed is None:
-            raise top.error("seed", "missing (required): the sweep draws random values")
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-            raise top.error("samples", f"expected the number of random draws (an integer >= 1), got {samples!r}")
-    elif samples is not None:
-        raise top.error("samples", "only for sweeps with random axes (uniform, log_uniform, choice, joint_box)")
-    digest = hashlib.sha256(json.dumps([data, str(base)], sort_keys=True, default=str).encode()).hexdigest()[:16]
-    spec = SweepSpec(name, description, source, base, str(base_dir), case, axes, seed,
-                     samples if has_random else 1, digest)  # fmt: skip
-    n = spec.count()
-    if n > _MAX_CASES:
-        raise ScenarioError(f"{source}: {n} cases; a sweep has at most {_MAX_CASES}")
-    return spec
+
+
+def _samples(top: TomlTable, axes: tuple[Axis, ...], seed: Any, samples: Any) -> int:
+    """The number of random draws: ``samples`` (with a seed) for a sweep with random axes, else 1."""
+    if not any(a.random for a in axes):
+        if samples is not None:
+            raise top.error("samples", "only for sweeps with random axes (uniform, log_uniform, choice, joint_box)")
+        return 1
+    if seed is None:
+        raise top.error("seed", "missing (required): the sweep draws random values")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise top.error("samples", f"expected the number of random draws (an integer >= 1), got {samples!r}")
+    return samples
 
 
 def load_sweep(path: str | Path) -> SweepSpec:

@@ -199,15 +199,7 @@ class PointPool:
         the first one that fails are cancelled."""
         order = list(order)
         if self._executor is None:
-            for k, i in enumerate(order):
-                ok = fn(self.points[i], *args)
-                if progress:
-                    progress.advance()
-                if not ok:
-                    if progress:
-                        progress.skip(len(order) - k - 1)
-                    return k
-            return None
+            return self._first_failure_here(fn, order, args, progress)
         if not order:
             return None
         first = self._executor.submit(_worker_first_failure, fn, order[:1], args).result()
@@ -217,20 +209,39 @@ class PointPool:
             if progress:
                 progress.skip(len(order) - 1)
             return 0
+        return self._first_failure_in_chunks(fn, order, args, progress)
+
+    def _first_failure_here(self, fn: Callable[..., bool], order: list[int], args: tuple[Any, ...],
+                            progress: Advance | None) -> int | None:  # fmt: skip
+        """:meth:`first_failure` in this process, stopping at the first failure."""
+        for k, i in enumerate(order):
+            ok = fn(self.points[i], *args)
+            if progress:
+                progress.advance()
+            if not ok:
+                if progress:
+                    progress.skip(len(order) - k - 1)
+                return k
+        return None
+
+    def _first_failure_in_chunks(self, fn: Callable[..., bool], order: list[int], args: tuple[Any, ...],
+                                 progress: Advance | None) -> int | None:  # fmt: skip
+        """:meth:`first_failure` on ``order[1:]`` in the workers, a chunk each, those after a failing one
+        cancelled."""
+        assert self._executor is not None
         size = self._chunk_size(len(order) - 1)
         starts = range(1, len(order), size)
         futures = [self._executor.submit(_worker_first_failure, fn, order[s:s + size], args) for s in starts]
         try:
             for s, fut in zip(starts, futures, strict=True):
                 k = fut.result()
-                n = len(order[s:s + size])
                 if k is not None:
                     if progress:
                         progress.advance(k + 1)
                         progress.skip(len(order) - s - k - 1)
                     return s + k
                 if progress:
-                    progress.advance(n)
+                    progress.advance(len(order[s:s + size]))
         finally:
             _cancel(futures)
         return None

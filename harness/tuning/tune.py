@@ -42,6 +42,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -156,6 +157,68 @@ def maximise_integral(gains: PIDGains, h: float, points: Sequence[OperatingPoint
     return (g, True) if ok else (gains, False)
 
 
+class _Search(NamedTuple):
+    """What every candidate of :func:`tune` is judged with."""
+
+    h: float
+    pool: PointPool
+    pm: float
+    gm_db: float
+    progress: Progress | None
+    j_lo: np.ndarray
+    j_hi: np.ndarray
+    base: PIDGains | None
+
+    def gains(self, alpha: Sequence[float], ratio: Sequence[float]) -> PIDGains:
+        return pi_gains(alpha, ratio, self.j_lo, self.j_hi, self.h, self.base)
+
+    def passes(self, g: PIDGains, idx: Sequence[int], joint: int, order: list[int], what: str) -> bool:
+        """:func:`_passes` on the points ``idx`` in the order ``order`` (its first failure moved to the front)."""
+        return _passes(g, self.h, self.pool, idx, joint, self.pm, self.gm_db, order, self.progress, what)
+
+
+def _search_alphas(search: _Search, alpha: list[float], ratio: list[float], idx: Sequence[int], n: int) -> bool:
+    """Up to three sweeps over the joints: each joint's largest alpha (ALPHAS, largest first) with the first ratio
+    (RATIOS) that passes, the others held; True once the gains pass on every joint (``alpha``, ``ratio`` updated in
+    place)."""
+    for _sweep in range(3):
+        for j in range(3):
+            _search_joint(search, alpha, ratio, idx, n, j)
+        g = search.gains(alpha, ratio)
+        if all(search.passes(g, idx, j + 1, list(range(n)), f"checking joint {j + 1}") for j in range(3)):
+            return True
+    return False
+
+
+def _search_joint(search: _Search, alpha: list[float], ratio: list[float], idx: Sequence[int], n: int,
+                  j: int) -> None:  # fmt: skip
+    """Joint j's first (alpha, r) of ALPHAS x RATIOS that passes, into ``alpha`` and ``ratio``; the points are
+    tried from the last failure on."""
+    order = list(range(n))
+    for a in ALPHAS:
+        for r in RATIOS:
+            al, ra = list(alpha), list(ratio)
+            al[j], ra[j] = a, r
+            if search.passes(search.gains(al, ra), idx, j + 1, order, f"joint {j + 1}, alpha {a:.3g}, r {r:g}"):
+                alpha[j], ratio[j] = a, r
+                return
+
+
+def _lower_until_verified(search: _Search, alpha: list[float], ratio: list[float], full_idx: Sequence[int],
+                          n: int) -> bool:  # fmt: skip
+    """The gains found on the search points verified on all ``n`` points, each failing joint's alpha lowered by
+    15 % at a time (at most 20 times); True once they pass."""
+    for _ in range(20):
+        g = search.gains(alpha, ratio)
+        failing = [j for j in range(3) if not search.passes(g, full_idx, j + 1, list(range(n)),
+                                                            f"verifying joint {j + 1} on all {n} points")]
+        if not failing:
+            return True
+        for j in failing:
+            alpha[j] *= 0.85
+    return False
+
+
 def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: float = 10.0,
          base: PIDGains | None = None, search_points: Sequence[OperatingPoint] | None = None,
          maximise_ki: bool = True, pool: PointPool | None = None, progress: Progress | None = None) -> Tuning:
@@ -177,39 +240,10 @@ def tune(h: float, points: Sequence[OperatingPoint], pm: float = 60.0, gm_db: fl
     j_lo, j_hi = inertia_range(full)
     alpha = [0.2, 0.2, 0.2]
     ratio = [4.0, 4.0, 4.0]
-    verified = False
-    for _sweep in range(3):
-        for j in range(3):
-            order = list(range(len(points)))
-            for a in ALPHAS:
-                hit = False
-                for r in RATIOS:
-                    al, ra = list(alpha), list(ratio)
-                    al[j], ra[j] = a, r
-                    g = pi_gains(al, ra, j_lo, j_hi, h, base)
-                    if _passes(g, h, pool, idx, j + 1, pm, gm_db, order, progress,
-                               f"joint {j + 1}, alpha {a:.3g}, r {r:g}"):
-                        alpha[j], ratio[j], hit = a, r, True
-                        break
-                if hit:
-                    break
-        g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
-        if all(_passes(g, h, pool, idx, j + 1, pm, gm_db, list(range(len(points))), progress,
-                       f"checking joint {j + 1}") for j in range(3)):
-            verified = True
-            break
+    search = _Search(h, pool, pm, gm_db, progress, j_lo, j_hi, base)
+    verified = _search_alphas(search, alpha, ratio, idx, len(points))
     if search_points:
-        verified = False
-        for _ in range(20):
-            g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
-            failing = [j for j in range(3)
-                       if not _passes(g, h, pool, full_idx, j + 1, pm, gm_db, list(range(len(full))), progress,
-                                      f"verifying joint {j + 1} on all {len(full)} points")]
-            if not failing:
-                verified = True
-                break
-            for j in failing:
-                alpha[j] *= 0.85
+        verified = _lower_until_verified(search, alpha, ratio, full_idx, len(full))
     g = pi_gains(alpha, ratio, j_lo, j_hi, h, base)
     if maximise_ki and verified:
         g, _ = maximise_integral(g, h, full, pm, gm_db, pool=pool, progress=progress)
