@@ -9,7 +9,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["MAX_INPUT_BYTES", "PART_SUFFIX", "InputFileError", "Interrupted", "absolute", "read_text", "replacing"]
+__all__ = [
+    "MAX_INPUT_BYTES", "PART_SUFFIX", "InputFileError", "Interrupted", "absolute", "read_text", "replacing",
+    "shipped_file", "shipped_names", "write_text",
+]  # fmt: skip
 
 PART_SUFFIX = ".part"
 """Marks a file being written: ``run.part.csv`` becomes ``run.csv`` when it is complete (the real suffix stays last,
@@ -28,6 +31,32 @@ def replacing(path: str | os.PathLike[str]) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` whole or not at all (:func:`replacing`); returns the path."""
+    path = Path(path)
+    with replacing(path) as tmp:
+        tmp.write_text(text)
+    return path
+
+
+def shipped_names(folder: str) -> list[str]:
+    """The names (without ``.toml``) of the TOML files shipped in the package's data folder ``folder``
+    (``harness/<folder>/*.toml``), sorted."""
+    from importlib import resources
+
+    files = resources.files("harness").joinpath(folder)
+    if not files.is_dir():
+        return []
+    return sorted(p.name[: -len(".toml")] for p in files.iterdir() if p.is_file() and p.name.endswith(".toml"))
+
+
+def shipped_file(folder: str, name: str) -> Path:
+    """The path of the shipped ``harness/<folder>/<name>.toml``."""
+    from importlib import resources
+
+    return Path(str(resources.files("harness").joinpath(folder).joinpath(f"{name}.toml")))
 
 
 class Interrupted(Exception):  # noqa: N818 (Ctrl-C, not an error)

@@ -70,7 +70,6 @@ import tomllib
 import types
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +78,7 @@ from fmpy import read_model_description
 from fmpy.model_description import ModelDescription
 
 from .controllers import PAPER_P, PIDGains
-from .files import InputFileError, absolute, read_text
+from .files import InputFileError, absolute, read_text, shipped_file, shipped_names
 from .generators import DEFAULT_GENERATOR, GENERATORS
 from .joystick import PROFILE_KINDS, Joystick, Profile, Segment, SpeedKnob, read_csv
 from .kinematics import Geometry, KinematicsError, check_limits, inverse
@@ -849,16 +848,9 @@ class Scenario:
         return out
 
 
-def _folder() -> Any:
-    return resources.files("harness").joinpath(SCENARIO_FOLDER)
-
-
 def list_shipped() -> list[str]:
     """The names of the scenarios shipped with the package (``harness/scenarios/*.toml``), sorted."""
-    folder = _folder()
-    if not folder.is_dir():
-        return []
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.is_file() and p.name.endswith(".toml"))
+    return shipped_names(SCENARIO_FOLDER)
 
 
 def shipped(name: str) -> Path:
@@ -868,4 +860,4 @@ def shipped(name: str) -> Path:
     names = list_shipped()
     if stem not in names:
         raise ScenarioError(f"no shipped scenario {name!r}; shipped: {', '.join(names) or 'none'}")
-    return Path(str(_folder().joinpath(f"{stem}.toml")))
+    return shipped_file(SCENARIO_FOLDER, stem)

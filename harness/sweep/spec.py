@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..files import absolute
+from ..files import absolute, shipped_file, shipped_names
 from ..joystick import MODES
 from ..kinematics import Geometry
 from ..operators import FAMILIES, Operator
@@ -529,23 +529,14 @@ def check_cases(spec: SweepSpec, steps: StepLimits | None = None) -> list[Case]:
     return out
 
 
-def _folder() -> Any:
-    from importlib import resources
-
-    return resources.files("harness").joinpath(SWEEP_FOLDER)
-
-
 def list_shipped_sweeps() -> list[str]:
     """The names of the sweeps shipped with the package (``harness/sweeps/*.toml``)."""
-    folder = _folder()
-    if not folder.is_dir():
-        return []
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.is_file() and p.name.endswith(".toml"))
+    return shipped_names(SWEEP_FOLDER)
 
 
 def shipped_sweep(name: str) -> Path:
     """The file of a shipped sweep by name."""
-    return Path(str(_folder().joinpath(f"{name}.toml")))
+    return shipped_file(SWEEP_FOLDER, name)
 
 
 def as_json(value: Any) -> str:

@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import PIDGains
-from ..files import Interrupted, replacing
+from ..files import Interrupted, replacing, write_text
 from ..schedule import Axes, GainSchedule
 from .analysis import PAYLOADS, Grid, WorstCase, point_margins
 from .linearise import OperatingPoint, shared
 from .loops import spectral_radius
-from .tune import Tuning, toml_number, tune
+from .tune import Tuning, loop_options_toml, toml_number, tune
 
 __all__ = [
     "REPAIR_ROOM",
@@ -216,9 +216,7 @@ def schedule_toml(schedule: GainSchedule, comment: str = "") -> str:
     """The schedule as a gains file (docs/scenarios.md section 2: the ``[schedule]`` table)."""
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
     lines += [
-        f"derivative_filter = {toml_number(schedule.derivative_filter)}",
-        f"anti_windup = {'true' if schedule.anti_windup else 'false'}",
-        f"derivative_on_measurement = {'true' if schedule.derivative_on_measurement else 'false'}",
+        *loop_options_toml(schedule),
         "",
         "[schedule]",
         f"every = {schedule.every}",
@@ -234,10 +232,7 @@ def schedule_toml(schedule: GainSchedule, comment: str = "") -> str:
 
 def write_schedule(path: str | Path, schedule: GainSchedule, comment: str = "") -> Path:
     """Write a schedule gains file; returns its path."""
-    path = Path(path)
-    with replacing(path) as tmp:
-        tmp.write_text(schedule_toml(schedule, comment))
-    return path
+    return write_text(path, schedule_toml(schedule, comment))
 
 
 def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: float = 10.0) -> str:

@@ -47,7 +47,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..controllers import PIDGains
-from ..files import replacing
+from ..files import write_text
+from ..schedule import GainSchedule
 from .analysis import meets_targets
 from .linearise import OperatingPoint, shared
 from .parallel import PointPool
@@ -59,6 +60,7 @@ __all__ = [
     "Tuning",
     "gains_toml",
     "inertia_range",
+    "loop_options_toml",
     "maximise_integral",
     "pi_gains",
     "toml_number",
@@ -261,6 +263,16 @@ def toml_number(v: float) -> str:
     return repr(float(v))
 
 
+def loop_options_toml(gains: PIDGains | GainSchedule) -> list[str]:
+    """The gains file lines of what a gains file and a schedule share: the derivative filter, anti-windup and
+    derivative on the measurement."""
+    return [
+        f"derivative_filter = {toml_number(gains.derivative_filter)}",
+        f"anti_windup = {'true' if gains.anti_windup else 'false'}",
+        f"derivative_on_measurement = {'true' if gains.derivative_on_measurement else 'false'}",
+    ]
+
+
 def gains_toml(gains: PIDGains, comment: str = "") -> str:
     """The gains as a ``[control] gains = "file.toml"`` file (harness.scenario's format)."""
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
@@ -268,17 +280,12 @@ def gains_toml(gains: PIDGains, comment: str = "") -> str:
         f"kp = [{', '.join(toml_number(v) for v in gains.kp)}]",
         f"ki = [{', '.join(toml_number(v) for v in gains.ki)}]",
         f"kd = [{', '.join(toml_number(v) for v in gains.kd)}]",
-        f"derivative_filter = {toml_number(gains.derivative_filter)}",
-        f"anti_windup = {'true' if gains.anti_windup else 'false'}",
-        f"derivative_on_measurement = {'true' if gains.derivative_on_measurement else 'false'}",
+        *loop_options_toml(gains),
     ]
     return "\n".join(lines) + "\n"
 
 
 def write_gains(path: str | Path, gains: PIDGains, comment: str = "") -> Path:
     """Write a gains file; returns its path."""
-    path = Path(path)
-    with replacing(path) as tmp:
-        tmp.write_text(gains_toml(gains, comment))
-    return path
+    return write_text(path, gains_toml(gains, comment))
 
