@@ -5,4 +5,6 @@ joystick -> generators (path parameter) -> primitives (reference) -> controllers
 joint PIDs) -> plant (the arm FMU through fmpy).
 """
 
+__all__ = ["__version__"]
+
 __version__ = "0.1.0"

@@ -299,7 +299,8 @@ def simulate(
     try:
         for start, stop, mode in runs:
             name = MODES[mode]
-            prim = make_primitive(name, geom, measured[3])
+            _, _, _, pose, _ = measured  # a new primitive from the tool pose the arm has now
+            prim = make_primitive(name, geom, pose)
             gen = make_generator(control.rule, prim, control.s_bar[name], h, control.path_range(len(segments)), bounds)
             segments.append(PrimitiveRun(name, start, stop, prim, gen))
             loop = _Loop(stepper.advance, gen.step, prim, geom, tuple(control.P), pids, trace.extend, pace)
