@@ -801,13 +801,14 @@ class Stepper:
         """What the last step measured (before the first: the plant's outputs), as :attr:`advance` returns it."""
         k = self.taken
         r, f = self._real[k], self._flags[k]
-        return (
-            tuple(r[_REAL_INDEX[f"q[{i}]"]] for i in (1, 2, 3)),
-            tuple(r[_REAL_INDEX[f"qd[{i}]"]] for i in (1, 2, 3)),
-            tuple(r[_REAL_INDEX[f"tau[{i}]"]] for i in (1, 2, 3)),
-            tuple(r[_REAL_INDEX[name]] for name in ("x", "y", "theta")),
-            tuple(f[_FLAG_INDEX[f"saturated[{i}]"]] for i in (1, 2, 3)),
-        )  # type: ignore[return-value]
+
+        def real(*names: str) -> tuple[float, float, float]:
+            a, b, c = (r[_REAL_INDEX[name]] for name in names)
+            return a, b, c
+
+        s1, s2, s3 = (f[_FLAG_INDEX[f"saturated[{i}]"]] for i in (1, 2, 3))
+        return (real("q[1]", "q[2]", "q[3]"), real("qd[1]", "qd[2]", "qd[3]"), real("tau[1]", "tau[2]", "tau[3]"),
+                real("x", "y", "theta"), (s1, s2, s3))  # fmt: skip
 
     def history(self, name: str) -> np.ndarray:
         """Output ``name`` (of REAL_OUTPUTS or BOOLEAN_OUTPUTS) after 0, 1, .., :attr:`taken` steps (a copy)."""

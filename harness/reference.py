@@ -44,6 +44,7 @@ __all__ = [
     "PlainPIDs",
     "SpecRun",
     "actuate",
+    "actuator_bound",
     "beta",
     "dbeta_ds",
     "measure",
@@ -222,8 +223,7 @@ def simulate(plant: Plant, rule: str, s_bar: dict[str, float], path_ranges: Sequ
     docstring, one stage after the other, every step."""
     dims = Dimensions(*plant.get(["a2", "delta_x", "delta_y"]))
     geom = Geometry.from_model_description(plant.model_description)  # what the primitives' gamma_i take
-    bounds = (joints(dict(zip(_names("tau_min"), plant.get(_names("tau_min")), strict=True)), "tau_min"),
-              joints(dict(zip(_names("tau_max"), plant.get(_names("tau_max")), strict=True)), "tau_max"))  # fmt: skip
+    bounds = (actuator_bound(plant, "tau_min"), actuator_bound(plant, "tau_max"))
     out = measure(plant)
     schedule = gains if isinstance(gains, GainSchedule) else None
     pids = PlainPIDs(schedule.gains_at(joints(out, "q")) if schedule else gains, h, list(joints(out, "tau_hold")),
@@ -262,8 +262,10 @@ def simulate(plant: Plant, rule: str, s_bar: dict[str, float], path_ranges: Sequ
     return SpecRun(rows, end, segments)
 
 
-def _names(name: str) -> list[str]:
-    return [f"{name}[{i}]" for i in JOINTS]
+def actuator_bound(plant: Plant, name: str) -> Triple:
+    """Table 3's actuator bound ``name`` (tau_min or tau_max) of the three joints, as the FMU instance has it."""
+    a, b, c = plant.get([f"{name}[{i}]" for i in JOINTS])
+    return (a, b, c)
 
 
 def _generator(rule: str, mode: str, geom: Geometry, xe0: Triple, s_bar: dict[str, float], h: float,
