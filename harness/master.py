@@ -42,12 +42,14 @@ from .schedule import GainSchedule, ScheduledPIDs
 __all__ = [
     "COLUMNS",
     "CSV_COLUMNS",
+    "ORDERINGS",
     "UNITS",
     "Control",
     "PrimitiveRun",
     "Progress",
     "Recording",
     "csv_header",
+    "one_step_late",
     "read_csv",
     "run_scenario",
     "scenario_inputs",
@@ -260,12 +262,19 @@ def simulate(
     progress: bool = False,
     realtime: bool = False,
     on_step: Callable[[int], None] | None = None,
+    ordering: str = "gauss-seidel",
 ) -> Recording:
     """Co-simulate ``len(alpha)`` steps of size h from the plant's current state (at rest) with the joystick
     sampled at each step (``modes`` as indices into MODES, ``alpha`` in [-1, 1]).
 
     ``on_step(k)`` is called after step k with the plant's ``time``, ``real`` and ``flags`` brought up to date;
     without it (and without progress or realtime) the loop leaves them alone until the end of the run.
+
+    ``ordering`` (:data:`ORDERINGS`) is the order of controller and plant within a step: "gauss-seidel" (the
+    master's) hands the plant the command computed from its outputs at t_k; "jacobi" steps both from the values of
+    the last exchange, so the plant holds the command of step k-1 over step k (the holding effort over step 0), as
+    a master that steps the controller FMU and the plant FMU in parallel does (libcosim; :func:`one_step_late`);
+    the Recording's tau_cmd is then the command the plant held.
 
     The loop is the hot path of the co-simulation, written for speed with the same arithmetic as its
     specification, :func:`harness.reference.simulate` (tests/test_master.py checks the Recording bit for bit
@@ -286,7 +295,7 @@ def simulate(
         raise ValueError(f"communication step h = {h!r} must be a positive number")
     geom = Geometry.from_model_description(plant.model_description)
     bounds = tau_bounds(plant)
-    pids = _pids(plant, control.gains, h, bounds)
+    pids = _pids(plant, control.gains, h, bounds, ordering)
     alphas: list[float] = np.asarray(alpha, dtype=float).tolist()
     runs = _mode_runs(np.asarray(modes))
     stepper = Stepper(plant, n, h)
@@ -320,16 +329,39 @@ def _mode_runs(modes: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 def _pids(
-    plant: Plant, gains: PIDGains | GainSchedule, h: float, bounds: tuple[Triple, Triple]
+    plant: Plant, gains: PIDGains | GainSchedule, h: float, bounds: tuple[Triple, Triple], ordering: str
 ) -> tuple[Callable[..., Triple], bool]:
     """The PIDs' step function, started at the holding torque, and whether it takes the measured q first (a
-    schedule's PIDs, ScheduledPIDs.step) or not (fixed gains, JointPIDs.update)."""
+    schedule's PIDs, ScheduledPIDs.step) or not (fixed gains, JointPIDs.update); for the "jacobi" ``ordering``
+    their command reaches the plant one step late (:func:`one_step_late`), so the loop itself does not branch on
+    the ordering.  ValueError for an unknown ordering."""
+    if ordering not in ORDERINGS:
+        raise ValueError(f"ordering {ordering!r}: choose one of {', '.join(ORDERINGS)}")
     u0 = (plant.output("tau_hold[1]"), plant.output("tau_hold[2]"), plant.output("tau_hold[3]"))
     lo, hi = bounds
     if isinstance(gains, GainSchedule):
         q0 = (plant.output("q[1]"), plant.output("q[2]"), plant.output("q[3]"))
-        return ScheduledPIDs(gains, h, q0, u0, lo, hi).step, True
-    return JointPIDs(gains, h, u0, lo, hi).update, False
+        pid, scheduled = ScheduledPIDs(gains, h, q0, u0, lo, hi).step, True
+    else:
+        pid, scheduled = JointPIDs(gains, h, u0, lo, hi).update, False
+    return (one_step_late(pid, u0) if ordering == "jacobi" else pid), scheduled
+
+
+ORDERINGS = ("gauss-seidel", "jacobi")
+"""The orders of controller and plant within a step that :func:`simulate` offers."""
+
+
+def one_step_late(update: Callable[..., Triple], u0: Triple) -> Callable[..., Triple]:
+    """``update`` (a PID step) whose result reaches the plant one step later: each call returns the command of the
+    call before, the first ``u0``.  The PIDs themselves run as before; only the plant sees their command late."""
+    held = [u0]
+
+    def late(*args: float) -> Triple:
+        u = held[0]
+        held[0] = update(*args)
+        return u
+
+    return late
 
 
 def _pace(
@@ -469,13 +501,16 @@ def run_scenario(
     realtime: bool = False,
     fmi_version: int = 2,
     plant: Plant | None = None,
+    ordering: str = "gauss-seidel",
 ) -> Recording:
     """Co-simulate a scenario from rest (``rule`` overrides its generator) on the FMU of ``fmi_version``
     (2: WallMo.fmu, 3: WallMo3.fmu; :func:`harness.plant.fmu_path`), or on ``plant``, an open instance that is
-    reset for the run (:meth:`Plant.reset`) and left open."""
+    reset for the run (:meth:`Plant.reset`) and left open; ``ordering`` as in :func:`simulate`."""
     parameters, control, modes, alpha = scenario_inputs(scenario, rule)
     if plant is not None:
         plant.reset(parameters)
-        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)
+        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime,
+                        ordering=ordering)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
-        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime)
+        return simulate(plant, control, modes, alpha, scenario.step, progress=progress, realtime=realtime,
+                        ordering=ordering)
