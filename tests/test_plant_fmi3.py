@@ -125,11 +125,9 @@ def test_the_plant_on_the_fmu_without_arrays_calls_it_by_element(
     refusals are as on FMI 2.0."""
     refs = {v.name: v.valueReference for v in model_description.modelVariables}
     with Plant(path=fmu3s, parameters={"kf[2]": 3.5}) as p3s, Plant(fmi_version=2, parameters={"kf[2]": 3.5}) as p2:
-        calls = p3s.calls
-        assert list(calls.input_vr) == [refs[n] for n in INPUTS]
-        assert list(calls.real_vr) == [refs[n] for n in REAL_OUTPUTS]
-        assert list(calls.flag_vr) == [refs[n] for n in BOOLEAN_OUTPUTS]
-        assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (3, 15, 6)
+        assert list(p3s.input_refs) == [refs[n] for n in INPUTS]
+        assert list(p3s.real_refs) == [refs[n] for n in REAL_OUTPUTS]
+        assert list(p3s.flag_refs) == [refs[n] for n in BOOLEAN_OUTPUTS]
         assert p3s.get(["kf[1]", "kf[2]", "I3_33"]) == p2.get(["kf[1]", "kf[2]", "I3_33"])
         for p in (p3s, p2):
             p.set_tau_cmd(1500.0, 500.0, -3.0)

@@ -1,22 +1,29 @@
-"""harness.plant.Stepper, the step loop's FMU I/O, on either FMI version: the same outputs as Plant.step and as
-fmpy's own methods, the measured signals by name, the history of every output, the plant brought up to date,
-and a refused call named with the FMI version's own function."""
+"""harness.plant.Stepper, the step loop's FMU I/O, on every FMU (FMI 2.0, FMI 3.0 with and without arrays): the
+same outputs as fmpy's own methods, the measured signals by name, the history of every output, the plant brought
+up to date, and a refused call named with the FMI version's own function."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from harness.plant import BOOLEAN_OUTPUTS, REAL_OUTPUTS, FMUCallError, Plant, Stepper
+from harness.plant import BOOLEAN_OUTPUTS, REAL_OUTPUTS, FMUCallError, Plant, Stepper, fmu_path
 
 CMD = (1500.0, 500.0, -3.0)  # joint 1 beyond its 1000 N m
 H = 1e-3
+FMUS = {"fmi2": (2, False), "fmi3": (3, False), "fmi3 without arrays": (3, True)}
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_stepper_gives_what_the_plain_calls_give(version: int) -> None:
+def plant(fmu: str) -> Plant:
+    """A plant of one of FMUS."""
+    version, scalar = FMUS[fmu]
+    return Plant(fmu_path(version, scalar=scalar))
+
+
+@pytest.mark.parametrize("fmu", FMUS)
+def test_stepper_gives_what_the_plain_calls_give(fmu: str) -> None:
     steps = 25
-    with Plant(fmi_version=version) as fast, Plant(fmi_version=version) as plain:
+    with plant(fmu) as fast, plant(fmu) as plain:
         stepper = Stepper(fast, steps, H)
         assert stepper.measured() == (
             tuple(plain.output(f"q[{i}]") for i in (1, 2, 3)), tuple(plain.output(f"qd[{i}]") for i in (1, 2, 3)),
@@ -47,27 +54,29 @@ def test_stepper_gives_what_the_plain_calls_give(version: int) -> None:
         assert any(rows[-1][f"saturated[{i}]"] for i in (1, 2, 3)), "the command should saturate a joint"
 
 
-@pytest.mark.parametrize(("version", "function"), [(2, "fmi2DoStep"), (3, "fmi3DoStep")])
-def test_a_refused_step_names_the_versions_function(version: int, function: str) -> None:
-    with Plant(fmi_version=version) as plant:
-        stepper = Stepper(plant, 3, -1.0)
+@pytest.mark.parametrize(("fmu", "function"), [("fmi2", "fmi2DoStep"), ("fmi3", "fmi3DoStep"),
+                                                 ("fmi3 without arrays", "fmi3DoStep")])  # fmt: skip
+def test_a_refused_step_names_the_versions_function(fmu: str, function: str) -> None:
+    with plant(fmu) as p:
+        stepper = Stepper(p, 3, -1.0)
         with pytest.raises(FMUCallError, match=f"{function} failed with status 3") as error:
             stepper.advance((0.0, 0.0, 0.0))
         assert "communicationStepSize -1 must be a positive number" in str(error.value)
         assert stepper.taken == 0
         stepper.sync()
-        assert plant.time == 0.0
+        assert p.time == 0.0
 
 
-@pytest.mark.parametrize(("version", "function"), [(2, "fmi2SetReal"), (3, "fmi3SetFloat64")])
-def test_a_refused_input_names_the_versions_function(version: int, function: str) -> None:
-    with Plant(fmi_version=version) as plant:
-        stepper = Stepper(plant, 3, H)
+@pytest.mark.parametrize(("fmu", "function"), [("fmi2", "fmi2SetReal"), ("fmi3", "fmi3SetFloat64"),
+                                                 ("fmi3 without arrays", "fmi3SetFloat64")])  # fmt: skip
+def test_a_refused_input_names_the_versions_function(fmu: str, function: str) -> None:
+    with plant(fmu) as p:
+        stepper = Stepper(p, 3, H)
         with pytest.raises(FMUCallError, match=f"{function} failed"):
             stepper.advance((float("nan"), 0.0, 0.0))
-        assert np.array_equal(stepper.history("q[1]"), [plant.output("q[1]")])
+        assert np.array_equal(stepper.history("q[1]"), [p.output("q[1]")])
 
 
 def test_set_inputs_refuses_what_is_not_an_input() -> None:
-    with Plant() as plant, pytest.raises(ValueError, match="output, not an input"):
-        plant.set_inputs({"q[1]": 0.0})
+    with Plant() as p, pytest.raises(ValueError, match="output, not an input"):
+        p.set_inputs({"q[1]": 0.0})
