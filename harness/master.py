@@ -408,8 +408,7 @@ def _segment(loop: _Loop, measured: Measured, alphas: list[float], start: int, s
     q, qd, tau, pose, sat = measured
     for k in range(start, stop):
         # The outputs at t_k: tau is the effort applied over the last step, sat the flags of its command.
-        path = gen_step(alphas[k], q, qd, sat, tau)
-        s, sd, _ = path
+        s, sd, i_star = gen_step(alphas[k], q, qd, sat, tau)
         x_ref = beta(s)
         b1, b2, b3 = dbeta_ds(s)
         qd_ref = operational_space(geom, q, pose, x_ref, (b1 * sd, b2 * sd, b3 * sd), P)
@@ -420,10 +419,9 @@ def _segment(loop: _Loop, measured: Measured, alphas: list[float], start: int, s
         else:
             u = pid(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
         q, qd, tau, pose, sat = advance(u)
-        record(path)
-        record(x_ref)
-        record(qd_ref)
-        record(u)
+        r1, r2, r3 = x_ref
+        u1, u2, u3 = u
+        record((s, sd, i_star, r1, r2, r3, w1, w2, w3, u1, u2, u3))  # one call: the trace's order (_TRACED)
         if pace is not None:
             pace(k)
     return q, qd, tau, pose, sat

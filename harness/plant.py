@@ -17,10 +17,10 @@ function up, convert every argument through ``argtypes`` and check the status, w
 step itself.  :class:`Stepper` is the one home of that fast I/O: it owns a run's output buffers, makes the four
 calls, checks their status under the FMU's own FMI version's names and hands the step loop the measured signals by
 name (q, qd, applied tau, pose, saturation flags).  For FMI 2.0 the calls are the library's fmi2SetReal,
-fmi2DoStep, fmi2GetReal and fmi2GetBoolean themselves (their leading arguments bound with functools.partial); for
-FMI 3.0 small closures that call fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with the value
-counts and doStep's output flags.  :meth:`Plant.set_inputs`, :meth:`Plant.do_step` and :meth:`Plant.outputs` are
-the plain path through fmpy's own list-taking methods, for the specification loop (harness.reference).
+fmi2DoStep, fmi2GetReal and fmi2GetBoolean themselves; for FMI 3.0 small closures with the same signatures that
+call fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 and fmi3GetBoolean with the value counts and doStep's output
+flags.  :meth:`Plant.set_inputs`, :meth:`Plant.do_step` and :meth:`Plant.outputs` are the plain path through
+fmpy's own list-taking methods, for the specification loop (harness.reference).
 """
 
 from __future__ import annotations
@@ -32,7 +32,6 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
-from functools import partial
 from importlib import resources
 from pathlib import Path
 from types import TracebackType
@@ -220,17 +219,22 @@ WARNING = 1
 
 
 class _IO(NamedTuple):
-    """The raw C calls of one instance, their leading arguments bound: ``put(values)`` sets the commands (laid out
-    and typed as Plant.tau_cmd), ``step(time, h, 1)`` is doStep (time and h as :data:`fmi2Real` objects),
-    ``get_real(values)`` and ``get_flags(values)`` read the outputs into arrays laid out (and typed) as Plant.real
-    and Plant.flags.  Each returns the FMI status as an int, checked by the caller under ``names``.  No
-    ``argtypes``: every argument is already a ctypes object, which is what makes them cheap.  Valid while the
-    plant is open."""
+    """The raw C calls of one instance with FMI 2.0's signatures and their prepared arguments:
+    ``put(component, input_refs, n_inputs, values)`` sets the commands (laid out and typed as Plant.tau_cmd),
+    ``step(component, time, h, 1)`` is doStep (time and h as :data:`fmi2Real` objects), ``get_real(component,
+    real_refs, n_real, values)`` and ``get_flags(component, flag_refs, n_flags, values)`` read the outputs into
+    arrays laid out (and typed) as Plant.real and Plant.flags.  Each returns the FMI status as an int, checked by
+    the caller under ``names``.  No ``argtypes`` and no binding of arguments (functools.partial costs more than a
+    call here, ctypes functions having no vectorcall): every argument is already a ctypes object, which is what
+    makes them cheap.  Valid while the plant is open."""
 
     put: Callable[..., int]
     step: Callable[..., int]
     get_real: Callable[..., int]
     get_flags: Callable[..., int]
+    component: ctypes.c_void_p
+    counts: tuple[ctypes.c_size_t, ctypes.c_size_t, ctypes.c_size_t]
+    """The value references of inputs, Real outputs and flags (for FMI 3.0 an array is one)."""
     names: tuple[str, str, str, str]
 
 
@@ -353,16 +357,8 @@ class _FMI2(_Interface):
              n_values: tuple[int, int, int], fail: Callable[[str], NoReturn]) -> _IO:  # fmt: skip
         # Fresh function pointers (dll[name], not dll.name: fmpy has set argtypes on those and keeps using them).
         set_real, do_step, get_real, get_boolean = (dll[name] for name in self.functions)
-        c = ctypes.c_void_p(component)
-        (in_vr, real_vr, flag_vr) = refs
-        n_in, n_real, n_flags = (ctypes.c_size_t(len(r)) for r in refs)
-        return _IO(
-            put=partial(set_real, c, in_vr, n_in),
-            step=partial(do_step, c),
-            get_real=partial(get_real, c, real_vr, n_real),
-            get_flags=partial(get_boolean, c, flag_vr, n_flags),
-            names=self.functions,
-        )
+        counts = (ctypes.c_size_t(len(refs[0])), ctypes.c_size_t(len(refs[1])), ctypes.c_size_t(len(refs[2])))
+        return _IO(set_real, do_step, get_real, get_boolean, ctypes.c_void_p(component), counts, self.functions)
 
 
 class _FMI3(_Interface):
@@ -400,9 +396,7 @@ class _FMI3(_Interface):
     def bind(self, dll: ctypes.CDLL, component: int, refs: tuple[ctypes.Array, ctypes.Array, ctypes.Array],
              n_values: tuple[int, int, int], fail: Callable[[str], NoReturn]) -> _IO:  # fmt: skip
         set_float64, do_step3, get_float64, get_boolean3 = (dll[name] for name in self.functions)
-        c = ctypes.c_void_p(component)
-        (in_vr, real_vr, flag_vr) = refs
-        n_in_vr, n_real_vr, n_flag_vr = (ctypes.c_size_t(len(r)) for r in refs)
+        counts = (ctypes.c_size_t(len(refs[0])), ctypes.c_size_t(len(refs[1])), ctypes.c_size_t(len(refs[2])))
         n_in, n_real, n_flags = (ctypes.c_size_t(n) for n in n_values)
         terminate = fmi3Boolean()
         event_handling, early_return, last_time = fmi3Boolean(), fmi3Boolean(), fmi3Float64()
@@ -412,22 +406,23 @@ class _FMI3(_Interface):
         )  # fmt: skip
         step_name = self.functions[1]
 
-        def put(values: ctypes.Array) -> int:
-            return set_float64(c, in_vr, n_in_vr, values, n_in)
+        # The FMI 2.0 signatures, the value counts added.
+        def put(c: ctypes.c_void_p, vr: ctypes.Array, n_vr: ctypes.c_size_t, values: ctypes.Array) -> int:
+            return set_float64(c, vr, n_vr, values, n_in)
 
-        def step(time: fmi3Float64, h: fmi3Float64, no_prior: int) -> int:
+        def step(c: ctypes.c_void_p, time: fmi3Float64, h: fmi3Float64, no_prior: int) -> int:
             status = do_step3(c, time, h, no_prior, p_event, p_terminate, p_early, p_last)
             if terminate.value and 0 <= status <= WARNING:  # an error status is the caller's to report
                 fail(f"{step_name} asked to terminate the simulation (last successful time {last_time.value!r})")
             return status
 
-        def get_real(values: ctypes.Array) -> int:
-            return get_float64(c, real_vr, n_real_vr, values, n_real)
+        def get_real(c: ctypes.c_void_p, vr: ctypes.Array, n_vr: ctypes.c_size_t, values: ctypes.Array) -> int:
+            return get_float64(c, vr, n_vr, values, n_real)
 
-        def get_flags(values: ctypes.Array) -> int:
-            return get_boolean3(c, flag_vr, n_flag_vr, values, n_flags)
+        def get_flags(c: ctypes.c_void_p, vr: ctypes.Array, n_vr: ctypes.c_size_t, values: ctypes.Array) -> int:
+            return get_boolean3(c, vr, n_vr, values, n_flags)
 
-        return _IO(put, step, get_real, get_flags, self.functions)
+        return _IO(put, step, get_real, get_flags, ctypes.c_void_p(component), counts, self.functions)
 
 
 _INTERFACES: dict[int, type[_Interface]] = {2: _FMI2, 3: _FMI3}
@@ -631,9 +626,10 @@ class Plant:
         t[0] = tau1
         t[1] = tau2
         t[2] = tau3
-        status = self._io.put(t)
+        io = self._io
+        status = io.put(io.component, self.input_refs, io.counts[0], t)
         if status:
-            self.check(status, self._io.names[0])
+            self.check(status, io.names[0])
 
     def step(self, h: float) -> None:
         """Advance the FMU by one communication step h and read its outputs.
@@ -643,9 +639,10 @@ class Plant:
         self._require_open()
         self._c_time.value = self.time
         self._c_h.value = h
-        status = self._io.step(self._c_time, self._c_h, 1)
+        io = self._io
+        status = io.step(io.component, self._c_time, self._c_h, 1)
         if status:
-            self.check(status, self._io.names[1])
+            self.check(status, io.names[1])
         self.time += h
         self.read()
 
@@ -653,10 +650,10 @@ class Plant:
         """Refresh ``real`` and ``flags`` from the FMU."""
         self._require_open()
         io = self._io
-        status = io.get_real(self.real)
+        status = io.get_real(io.component, self.real_refs, io.counts[1], self.real)
         if status:
             self.check(status, io.names[2])
-        status = io.get_flags(self.flags)
+        status = io.get_flags(io.component, self.flag_refs, io.counts[2], self.flags)
         if status:
             self.check(status, io.names[3])
 
@@ -763,7 +760,9 @@ class Stepper:
         self, plant: Plant, h: float
     ) -> tuple[Callable[[tuple[float, float, float]], Measured], Callable[[], tuple[float, int]]]:
         """``advance`` and a reader of (time, steps taken), sharing the closure's cells."""
-        put, do_step, get_real, get_flags, (put_name, step_name, real_name, flags_name) = plant._io
+        put, do_step, get_real, get_flags, comp, (n_in, n_real, n_flags), names = plant._io
+        put_name, step_name, real_name, flags_name = names
+        in_refs, real_refs, flag_refs = plant.input_refs, plant.real_refs, plant.flag_refs
         check, tau_cmd, rows, flag_rows = plant.check, plant.tau_cmd, self._real, self._flags
         q1, q2, q3 = (_REAL_INDEX[f"q[{i}]"] for i in (1, 2, 3))
         v1, v2, v3 = (_REAL_INDEX[f"qd[{i}]"] for i in (1, 2, 3))
@@ -777,20 +776,20 @@ class Stepper:
         def advance(u: tuple[float, float, float]) -> Measured:
             nonlocal t, k
             tau_cmd[0], tau_cmd[1], tau_cmd[2] = u
-            status = put(tau_cmd)
+            status = put(comp, in_refs, n_in, tau_cmd)
             if status:
                 check(status, put_name)
             c_time.value = t
-            status = do_step(c_time, c_h, 1)
+            status = do_step(comp, c_time, c_h, 1)
             if status:
                 check(status, step_name)
             t += h
             r = rows[k + 1]
             f = flag_rows[k + 1]
-            status = get_real(r)
+            status = get_real(comp, real_refs, n_real, r)
             if status:
                 check(status, real_name)
-            status = get_flags(f)
+            status = get_flags(comp, flag_refs, n_flags, f)
             if status:
                 check(status, flags_name)
             k += 1

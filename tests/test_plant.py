@@ -5,7 +5,6 @@ tests/test_plant_fmi3.py has the same on WallMo3.fmu."""
 from __future__ import annotations
 
 import ctypes
-import functools
 from pathlib import Path
 
 import pytest
@@ -91,8 +90,8 @@ def test_fmi2_is_the_default_and_steps_through_the_library_itself(plant: Plant, 
     assert plant.model_description is plant.fmu_description
     io = plant._io
     for call in (io.put, io.step, io.get_real, io.get_flags):
-        assert isinstance(call, functools.partial) and isinstance(call.func, ctypes._CFuncPtr)
-        assert call.func.argtypes is None
+        assert isinstance(call, ctypes._CFuncPtr)
+        assert call.argtypes is None
 
 
 def test_initialisation_error_carries_the_fmus_message() -> None:
