@@ -7,11 +7,11 @@ since this machine's timings wander from run to run.
 The closed-loop figure (:func:`closed_loop`) is the whole of :func:`harness.master.simulate` on a shipped
 scenario (default: Lift at its step, 5e-5 s), divided by the number of communication steps; it includes the
 per-run set-up and the assembly of the Recording (path deviation too), not the loading of the FMU.  Its split is
-measured, not estimated: each repeat also replays the run's recorded commands into a fresh plant with exactly the
-loop's FMU calls (fmi2SetReal of tau_cmd, fmi2DoStep, fmi2GetReal and fmi2GetBoolean into the same kind of
-preallocated output buffers, each status checked) and nothing else.  That replay's time per step is the FMU
-share; the loop's time less the replay's, taken per repeat and then the median, is the Python share (the
-generator, primitive, operational-space control, PIDs, recording and loop overhead).  The replay drives the FMU
+measured, not estimated: each repeat also replays the run's recorded commands into a fresh plant through the
+loop's own FMU I/O, a :class:`harness.plant.Stepper` (set tau_cmd, doStep, get the Real outputs and the flags into
+its buffers, each status checked, the measured signals handed back) and nothing else.  That replay's time per step
+is the FMU share; the loop's time less the replay's, taken per repeat and then the median, is the Python share
+(the generator, primitive, operational-space control, PIDs, recording and loop overhead).  The replay drives the FMU
 along the very same trajectory (the report says whether its outputs equal the run's bit for bit), so the C model
 does the same work in both.
 
@@ -24,10 +24,9 @@ stages running slower between the FMU calls than alone (caches).
 
 from __future__ import annotations
 
-import ctypes
 import statistics
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +34,8 @@ import numpy as np
 from .controllers import JointPIDs, operational_space
 from .generators import make_generator
 from .kinematics import Geometry
-from .master import COLUMNS, Control, Recording, output_buffers, scenario_inputs, simulate, tau_bounds
-from .plant import INPUTS, REAL_OUTPUTS, TAU, TAU_HOLD, Plant, fmi2Real
+from .master import Control, Recording, scenario_inputs, simulate, tau_bounds
+from .plant import INPUTS, REAL_OUTPUTS, Plant, Stepper
 from .scenario import Scenario, shipped
 
 __all__ = [
@@ -64,8 +63,7 @@ def internal_step_ns(h_int: float = 1e-5, span: float = 0.2, repeats: int = 7) -
     """Nanoseconds per internal Runge-Kutta step of the C model: one doStep over ``span`` seconds takes
     span / h_int substeps, so the Python call's own cost is spread over thousands of them."""
     with Plant(parameters={"h_int": h_int}) as plant:
-        hold = [plant.real[TAU_HOLD + i] for i in range(3)]
-        plant.set_tau_cmd(*hold)
+        plant.set_tau_cmd(*(plant.output(f"tau_hold[{i}]") for i in (1, 2, 3)))
         substeps = round(span / h_int)
         return _median_seconds(lambda: plant.step(span), repeats) / substeps * 1e9
 
@@ -75,8 +73,8 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
     ``fmi2*`` functions with prepared ctypes arrays, the raw C functions as Plant.set_tau_cmd and Plant.step call
     them).  Each step is one internal substep (h = h_int)."""
     with Plant() as plain, Plant() as wrapped, Plant() as raw:
-        hold = [raw.real[TAU_HOLD + i] for i in range(3)]
-        fmu = plain._fmu
+        hold = [raw.output(f"tau_hold[{i}]") for i in (1, 2, 3)]
+        fmu = plain.fmu
         in_vr = [plain.variables[n].valueReference for n in INPUTS]
         out_vr = [plain.variables[n].valueReference for n in REAL_OUTPUTS]
 
@@ -89,8 +87,8 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
                 fmu.getReal(out_vr)
             plain.time = t
 
-        w = wrapped._fmu
-        c, calls = w.component, wrapped.calls
+        w = wrapped.fmu
+        c, input_refs, real_refs, flag_refs = w.component, wrapped.input_refs, wrapped.real_refs, wrapped.flag_refs
         set_real, do_step, get_real, get_boolean = w.fmi2SetReal, w.fmi2DoStep, w.fmi2GetReal, w.fmi2GetBoolean
         tau, real, flags = wrapped.tau_cmd, wrapped.real, wrapped.flags
 
@@ -98,11 +96,11 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
             t = wrapped.time
             for _ in range(steps):
                 tau[0], tau[1], tau[2] = hold
-                set_real(c, calls.input_vr, 3, tau)
+                set_real(c, input_refs, 3, tau)
                 do_step(c, t, h, 1)
                 t += h
-                get_real(c, calls.real_vr, len(REAL_OUTPUTS), real)
-                get_boolean(c, calls.flag_vr, len(flags), flags)
+                get_real(c, real_refs, len(REAL_OUTPUTS), real)
+                get_boolean(c, flag_refs, len(flags), flags)
             wrapped.time = t
 
         def with_raw_calls() -> None:
@@ -110,12 +108,7 @@ def do_step_us(steps: int = 20000, h: float = 1e-4, repeats: int = 5) -> tuple[f
                 raw.set_tau_cmd(hold[0], hold[1], hold[2])
                 raw.step(h)
 
-        variants = (with_lists, with_fmpy_functions, with_raw_calls)
-        samples: list[list[float]] = [[] for _ in variants]
-        for _ in range(repeats):  # interleaved, so drifts of the machine hit all alike
-            for run, out in zip(variants, samples, strict=True):
-                out.append(_median_seconds(run, 1))
-        a, b, r = (statistics.median(s) / steps * 1e6 for s in samples)
+        a, b, r = (t / steps * 1e6 for t in _interleaved((with_lists, with_fmpy_functions, with_raw_calls), repeats))
         return a, b, r
 
 
@@ -141,33 +134,15 @@ class ClosedLoop:
         return self.h / (self.total_us * 1e-6)
 
 
-def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], h: float) -> ctypes.Array:
-    """The loop's FMU calls alone (as master.simulate makes them), with recorded commands; returns the outputs
-    buffer (row k: the real outputs after k steps)."""
-    n = len(commands)
-    outs, flg = output_buffers(plant, n)
-    comp, set_real, do_step, get_real, get_boolean, input_vr, n_in, real_vr, n_r, flag_vr, n_f, check = plant.calls
-    tau_cmd = plant.tau_cmd
-    c_time, c_h = fmi2Real(), fmi2Real(h)
-    t = plant.time
-    for k in range(n):
-        tau_cmd[0], tau_cmd[1], tau_cmd[2] = commands[k]
-        status = set_real(comp, input_vr, n_in, tau_cmd)
-        if status:
-            check(status, "fmi2SetReal")
-        c_time.value = t
-        status = do_step(comp, c_time, c_h, 1)
-        if status:
-            check(status, "fmi2DoStep")
-        t += h
-        status = get_real(comp, real_vr, n_r, outs[k + 1])
-        if status:
-            check(status, "fmi2GetReal")
-        status = get_boolean(comp, flag_vr, n_f, flg[k + 1])
-        if status:
-            check(status, "fmi2GetBoolean")
-    plant.time = t
-    return outs
+def _replay_fmu_calls(plant: Plant, commands: list[tuple[float, float, float]], h: float) -> Stepper:
+    """The loop's FMU I/O alone (the :class:`harness.plant.Stepper` that master.simulate steps), with recorded
+    commands; returns the stepper, its history the outputs after each step."""
+    stepper = Stepper(plant, len(commands), h)
+    advance = stepper.advance
+    for u in commands:
+        advance(u)
+    stepper.sync()
+    return stepper
 
 
 def closed_loop(
@@ -196,17 +171,17 @@ def closed_loop(
         commands = list(zip(rec["tau_cmd1"].tolist(), rec["tau_cmd2"].tolist(), rec["tau_cmd3"].tolist(), strict=True))
         with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
             t0 = time.perf_counter()
-            outs = _replay_fmu_calls(plant, commands, h)
+            replay = _replay_fmu_calls(plant, commands, h)
             fmu = time.perf_counter() - t0
-        replayed = np.frombuffer(outs, dtype=np.float64).reshape(n + 1, -1)
-        measured = rec.data[:, [COLUMNS.index(c) for c in ("q1", "q2", "q3", "qd1", "qd2", "qd3")]]
-        identical = identical and bool(np.array_equal(replayed[:n, :6], measured))
+        for name in (*(f"q{i}" for i in (1, 2, 3)), *(f"qd{i}" for i in (1, 2, 3))):
+            output = f"{name[:-1]}[{name[-1]}]"
+            identical = identical and bool(np.array_equal(replay.history(output)[:n], rec[name]))
         if rep > 0:  # the first pair warms up caches and allocators
             loop_s.append(loop)
             fmu_s.append(fmu)
     with Plant(fmi_version=fmi_version, parameters=parameters) as plant:
-        at_rest = (bool(plant.flags[0]), bool(plant.flags[1]), bool(plant.flags[2]))
-        tau0 = (plant.real[TAU], plant.real[TAU + 1], plant.real[TAU + 2])
+        at_rest = tuple(bool(plant.output(f"saturated[{i}]")) for i in (1, 2, 3))
+        tau0 = tuple(plant.output(f"tau[{i}]") for i in (1, 2, 3))
         split = python_split(plant, control, rec, h, at_rest, tau0, repeats)
     per_step = 1e6 / n
     return ClosedLoop(
@@ -245,6 +220,106 @@ def _columns(rec: Recording, *names: str) -> list[tuple[float, ...]]:
     return list(zip(*(rec[name].tolist() for name in names), strict=True))
 
 
+@dataclass(frozen=True)
+class _Inputs:
+    """What each stage of the chain was fed in a run, per step (the generator: the flags and applied efforts of
+    the step before)."""
+
+    alpha: list[float]
+    q: list[tuple[float, ...]]
+    qd: list[tuple[float, ...]]
+    flags: list[tuple[bool, ...]]
+    tau: list[tuple[float, ...]]
+    s: list[float]
+    pose: list[tuple[float, ...]]
+    x_ref: list[tuple[float, ...]]
+    xd_ref: list[tuple[float, float, float]]
+    qd_ref: list[tuple[float, ...]]
+
+    @classmethod
+    def of(cls, rec: Recording, initial_flags: tuple[bool, ...], initial_tau: tuple[float, ...]) -> _Inputs:
+        s, sd = rec["s"].tolist(), rec["sd"].tolist()
+        xd_ref = []
+        for seg in rec.segments:
+            for k in range(seg.start, seg.stop):
+                b1, b2, b3 = seg.primitive.dbeta_ds(s[k])
+                xd_ref.append((b1 * sd[k], b2 * sd[k], b3 * sd[k]))
+        sat = [tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")]
+        return cls(
+            alpha=rec["alpha"].tolist(), q=_columns(rec, "q1", "q2", "q3"), qd=_columns(rec, "qd1", "qd2", "qd3"),
+            flags=[initial_flags, *sat[:-1]], tau=[initial_tau, *_columns(rec, "tau1", "tau2", "tau3")[:-1]], s=s,
+            pose=_columns(rec, "x", "y", "theta"), x_ref=_columns(rec, "x_ref", "y_ref", "theta_ref"), xd_ref=xd_ref,
+            qd_ref=_columns(rec, "qd_ref1", "qd_ref2", "qd_ref3"),
+        )  # fmt: skip
+
+
+def _generator_stage(
+    rec: Recording, inputs: _Inputs, control: Control, h: float, bounds: tuple[tuple[float, ...], ...],
+    paths: list[tuple[float, float, int]],
+) -> Callable[[], None]:  # fmt: skip
+    """The generators of each segment on the run's inputs, their paths left in ``paths``."""
+    i = inputs
+
+    def generators() -> None:
+        paths.clear()
+        for j, seg in enumerate(rec.segments):
+            step = make_generator(
+                control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j), bounds
+            ).step
+            paths.extend(step(i.alpha[k], i.q[k], i.qd[k], i.flags[k], i.tau[k]) for k in range(seg.start, seg.stop))
+
+    return generators
+
+
+def _primitive_stage(rec: Recording, s: list[float]) -> Callable[[], None]:
+    """beta and dbeta/ds of each segment's primitive at the run's s."""
+
+    def primitives() -> None:
+        for seg in rec.segments:
+            beta, dbeta_ds = seg.primitive.beta, seg.primitive.dbeta_ds
+            for k in range(seg.start, seg.stop):
+                beta(s[k])
+                dbeta_ds(s[k])
+
+    return primitives
+
+
+def _osc_stage(geom: Geometry, inputs: _Inputs, P: tuple[float, ...]) -> Callable[[], None]:
+    """The operational-space law on the run's signals."""
+    i = inputs
+
+    def osc() -> None:
+        for k in range(len(i.q)):
+            operational_space(geom, i.q[k], i.pose[k], i.x_ref[k], i.xd_ref[k], P)
+
+    return osc
+
+
+def _pid_stage(
+    control: Control, h: float, u0: tuple[float, float, float], bounds: tuple[tuple[float, ...], ...],
+    inputs: _Inputs,
+) -> Callable[[], None]:  # fmt: skip
+    """The PIDs on the run's velocity errors."""
+    lo, hi = bounds
+
+    def pids() -> None:
+        update = JointPIDs(control.gains, h, u0, lo, hi).update  # type: ignore[arg-type]
+        for (w1, w2, w3), (v1, v2, v3) in zip(inputs.qd_ref, inputs.qd, strict=True):
+            update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
+
+    return pids
+
+
+def _interleaved(variants: Sequence[Callable[[], None]], repeats: int) -> list[float]:
+    """The median seconds of each variant over ``repeats`` rounds of one run each, interleaved, so that drifts of
+    the machine hit all alike."""
+    samples: list[list[float]] = [[] for _ in variants]
+    for _ in range(repeats):
+        for run, out in zip(variants, samples, strict=True):
+            out.append(_median_seconds(run, 1))
+    return [statistics.median(x) for x in samples]
+
+
 def python_split(
     plant: Plant,
     control: Control,
@@ -259,60 +334,18 @@ def python_split(
     reported after the step before, ``initial_flags`` at the start, and the efforts applied over the step before,
     ``initial_tau`` at the start), beta and dbeta/ds at the run's s, the
     operational-space law and the PIDs on the run's signals."""
-    q = _columns(rec, "q1", "q2", "q3")
-    qd = _columns(rec, "qd1", "qd2", "qd3")
-    pose = _columns(rec, "x", "y", "theta")
-    x_ref = _columns(rec, "x_ref", "y_ref", "theta_ref")
-    qd_ref = _columns(rec, "qd_ref1", "qd_ref2", "qd_ref3")
-    alpha, s, sd = rec["alpha"].tolist(), rec["s"].tolist(), rec["sd"].tolist()
-    flags = [initial_flags, *(tuple(bool(v) for v in row) for row in _columns(rec, "sat1", "sat2", "sat3")[:-1])]
-    tau = [initial_tau, *_columns(rec, "tau1", "tau2", "tau3")[:-1]]
+    inputs = _Inputs.of(rec, initial_flags, initial_tau)
     bounds = tau_bounds(plant)
+    u0 = (plant.output("tau_hold[1]"), plant.output("tau_hold[2]"), plant.output("tau_hold[3]"))
     paths: list[tuple[float, float, int]] = []
-    xd_ref: list[tuple[float, float, float]] = []
-    for seg in rec.segments:
-        dbeta_ds = seg.primitive.dbeta_ds
-        for k in range(seg.start, seg.stop):
-            b1, b2, b3 = dbeta_ds(s[k])
-            xd_ref.append((b1 * sd[k], b2 * sd[k], b3 * sd[k]))
-
-    def generators() -> None:
-        paths.clear()
-        for j, seg in enumerate(rec.segments):
-            step = make_generator(
-                control.rule, seg.primitive, control.s_bar[seg.mode], h, control.path_range(j), bounds
-            ).step
-            paths.extend(step(alpha[k], q[k], qd[k], flags[k], tau[k]) for k in range(seg.start, seg.stop))
-
-    def primitives() -> None:
-        for seg in rec.segments:
-            beta, dbeta_ds = seg.primitive.beta, seg.primitive.dbeta_ds
-            for k in range(seg.start, seg.stop):
-                beta(s[k])
-                dbeta_ds(s[k])
-
-    geom = Geometry.from_model_description(plant.model_description)
-    P = tuple(control.P)
-
-    def osc() -> None:
-        for k in range(len(rec)):
-            operational_space(geom, q[k], pose[k], x_ref[k], xd_ref[k], P)
-
-    r0 = plant.real
-    lo, hi = tau_bounds(plant)
-
-    def pids() -> None:
-        update = JointPIDs(control.gains, h, (r0[TAU_HOLD], r0[TAU_HOLD + 1], r0[TAU_HOLD + 2]), lo, hi).update
-        for (w1, w2, w3), (v1, v2, v3) in zip(qd_ref, qd, strict=True):
-            update(w1 - v1, w2 - v2, w3 - v3, -v1, -v2, -v3)
-
-    stages = (generators, primitives, osc, pids)
-    samples: list[list[float]] = [[] for _ in stages]
-    for _ in range(repeats):  # interleaved, as everywhere here
-        for run, out in zip(stages, samples, strict=True):
-            out.append(_median_seconds(run, 1))
-    recorded = list(zip(s, sd, rec["i_star"].astype(int).tolist(), strict=True))
-    g, p, o, c = (statistics.median(x) / len(rec) * 1e6 for x in samples)
+    stages = (
+        _generator_stage(rec, inputs, control, h, bounds, paths),
+        _primitive_stage(rec, inputs.s),
+        _osc_stage(Geometry.from_model_description(plant.model_description), inputs, tuple(control.P)),
+        _pid_stage(control, h, u0, bounds, inputs),
+    )
+    g, p, o, c = (t / len(rec) * 1e6 for t in _interleaved(stages, repeats))
+    recorded = list(zip(inputs.s, rec["sd"].tolist(), rec["i_star"].astype(int).tolist(), strict=True))
     return PythonSplit(g, p, o, c, generator_identical=paths == recorded)
 
 

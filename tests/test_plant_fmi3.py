@@ -125,11 +125,9 @@ def test_the_plant_on_the_fmu_without_arrays_calls_it_by_element(
     refusals are as on FMI 2.0."""
     refs = {v.name: v.valueReference for v in model_description.modelVariables}
     with Plant(path=fmu3s, parameters={"kf[2]": 3.5}) as p3s, Plant(fmi_version=2, parameters={"kf[2]": 3.5}) as p2:
-        calls = p3s.calls
-        assert list(calls.input_vr) == [refs[n] for n in INPUTS]
-        assert list(calls.real_vr) == [refs[n] for n in REAL_OUTPUTS]
-        assert list(calls.flag_vr) == [refs[n] for n in BOOLEAN_OUTPUTS]
-        assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (3, 15, 6)
+        assert list(p3s.input_refs) == [refs[n] for n in INPUTS]
+        assert list(p3s.real_refs) == [refs[n] for n in REAL_OUTPUTS]
+        assert list(p3s.flag_refs) == [refs[n] for n in BOOLEAN_OUTPUTS]
         assert p3s.get(["kf[1]", "kf[2]", "I3_33"]) == p2.get(["kf[1]", "kf[2]", "I3_33"])
         for p in (p3s, p2):
             p.set_tau_cmd(1500.0, 500.0, -3.0)
@@ -192,11 +190,9 @@ def test_the_element_view_has_the_fmi2_names_and_starts(plant3: Plant, model_des
 
 def test_value_references_come_from_the_fmi3_description(plant3: Plant, md3: ModelDescription) -> None:
     refs = {v.name: v.valueReference for v in md3.modelVariables}
-    calls = plant3.calls
-    assert list(calls.input_vr) == [refs["tau_cmd"]]
-    assert list(calls.real_vr) == [refs[n] for n in ("q", "qd", "tau", "tau_hold", "x", "y", "theta")]
-    assert list(calls.flag_vr) == [refs["saturated"], refs["at_limit"]]
-    assert (calls.n_inputs.value, calls.n_real.value, calls.n_flags.value) == (1, 7, 2)
+    assert list(plant3.input_refs) == [refs["tau_cmd"]]
+    assert list(plant3.real_refs) == [refs[n] for n in ("q", "qd", "tau", "tau_hold", "x", "y", "theta")]
+    assert list(plant3.flag_refs) == [refs["saturated"], refs["at_limit"]]
     assert (len(plant3.tau_cmd), len(plant3.real), len(plant3.flags)) == (len(INPUTS), 15, len(BOOLEAN_OUTPUTS))
 
 
@@ -206,7 +202,7 @@ def test_raw_calls_agree_with_fmpys_methods_and_with_fmi2(md3: ModelDescription)
     cmd = [1500.0, 500.0, -3.0]  # joint 1 beyond its 1000 N m
     refs = {v.name: v.valueReference for v in md3.modelVariables}
     with Plant(fmi_version=3) as raw, Plant(fmi_version=3) as wrapped, Plant(fmi_version=2) as fmi2:
-        fmu = wrapped._fmu
+        fmu = wrapped.fmu
         t = 0.0
         for _ in range(30):
             for p in (raw, fmi2):
