@@ -9,7 +9,12 @@ s = -0.0549 m, 0.009 mm off the path, at rest, and the run reports where and why
 
 It also refuses a saturated joint whose path speed (eq. 7) is beyond twice s_bar: near a turning point of
 gamma_i the slope dgamma_i/dq_i grows without bound and eq. (7) reads a slow joint as a path speed of hundreds
-of m/s (following it ran a Move away at sd = 650 m/s in a trial of the adaptive rule).
+of m/s (following it ran a Move away at sd = 650 m/s in a trial of the adaptive rule).  And it refuses a saturated
+joint that stands more than 5 mm (or 5 mrad) from s: eq. (8) puts s at gamma_i(q_i) on the premise that the tool
+is on the path, where every joint reads the same s to within the tracking error (hundredths of a millimetre); a
+joint that reads another s is off it because the others are, and following it throws the reference (acceptance
+sweep case 61, a 1 cm Move at 85 kg: joint 3 saturated in the loops' swing read s = 0.62 m with the path at
+0.07 m, the reference jumped there and back every few milliseconds and the arm ran into its end stops).
 
 Everything else, the fixed rates A_RATE = A_BRAKE = 2 included, is the repaired rule's, so every shipped
 scenario and every acceptance figure of the repaired rule holds under it.  It does not see the holding edge
@@ -40,6 +45,7 @@ class EdgeAware(Repaired):
     name = "edge"
     summary = "the repaired rule, stopped at the edges of the joint ranges"
     max_joint_speed = 2.0
+    max_jump = 5e-3
 
     def __init__(
         self,

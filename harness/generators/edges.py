@@ -21,9 +21,12 @@ __all__ = [
     "kinematic_edges",
 ]
 
-JOINT_MARGIN = (0.02, 0.01, 0.02)
-"""How far inside each joint's Table 3 range the path stops (rad, m, rad): the few tenths of a millimetre the
-tool overshoots the reference when braking, with room to spare before the end stop."""
+JOINT_MARGIN = (2e-3, 2e-3, 2e-3)
+"""How far inside each joint's Table 3 range the path stops (rad, m, rad).  Braking at an edge, a joint at its
+torque bound sets the path and carries it past the edge by up to ~1 mm (acceptance sweep case 2, Lift at 90 kg:
+q2 1.05 mm beyond a 0.5 mm margin); 2 mm keeps the end stops clear.  It is also as little as that can be: the
+verdict counts a target as reachable up to the range's end, and a path stopped 10 mm short (the first margin,
+(0.02, 0.01, 0.02)) failed such targets (case 298: Move 0.089 m at 100 kg stopped at 0.079 m)."""
 SCAN_STEP = 2e-3
 """Spacing (m or rad of s) of the scan for the first point outside; the crossing is then bisected."""
 REACH = 2.5

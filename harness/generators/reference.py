@@ -11,8 +11,9 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most a_rate h from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
-4. every saturated joint that parameterizes the path and is slower than 2 s_bar bids sd_i (eq. 7): the slowest
-   lagging one wins (eq. 6 in the direction of motion), else the fastest overrunning one that decelerates;
+4. every saturated joint that parameterizes the path, is slower than 2 s_bar and stands within 5e-3 (m or rad) of s
+   bids sd_i (eq. 7): the slowest lagging one wins (eq. 6 in the direction of motion), else the fastest overrunning
+   one that decelerates;
 5. a winner sets s = gamma_i(q_i) and sd = sd_i (eqs. 8, 10), else sd = sd_cmd;
 6. the step's reference uses s; the next step starts from s + h sd.
 """
@@ -199,7 +200,7 @@ class PlainAdaptive:
             except (NotParameterizableError, OffPathError):
                 continue
             sd_i = slope * qd[i - 1]
-            if abs(sd_i) > 2.0 * self.s_bar:
+            if abs(sd_i) > 2.0 * self.s_bar or abs(s_i - s) > 5e-3:
                 continue
             accel = (slope if qd[i - 1] != 0.0 else 0.0) * (qd[i - 1] - self.last_qd[i - 1]) / h
             bids.append((sd_i, accel, i, s_i))

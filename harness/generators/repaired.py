@@ -55,6 +55,9 @@ class Repaired(Rule):
     summary = "eqs. 6-10 repaired, fixed path acceleration 2 m/s^2 (slow, blind to the workspace edge)"
     max_joint_speed: float = math.inf
     """A saturated joint whose path speed (eq. 7) exceeds this many s_bar cannot set the path (unlimited here)."""
+    max_jump: float = math.inf
+    """A saturated joint whose place on the path, gamma_i(q_i), is farther than this (m or rad) from s cannot set
+    the path (unlimited here)."""
 
     def __init__(
         self,
@@ -123,8 +126,10 @@ class Repaired(Rule):
         self._last_qd = (qd[0], qd[1], qd[2])
         candidates = []
         cap = self.max_joint_speed * self.s_bar
+        jump = self.max_jump
+        s = st.s
         for v, i, s_i, slope in self.joint_speeds(q, qd, saturated):
-            if abs(v) > cap:
+            if abs(v) > cap or abs(s_i - s) > jump:
                 continue
             # The joint's acceleration in path units (only its sign is used); a joint at rest has none.
             g = slope if qd[i - 1] != 0.0 else 0.0
