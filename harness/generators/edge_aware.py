@@ -5,7 +5,7 @@ gets there, it drives the arm into the end stops (Move -0.1 m from q = (1.0, 0.7
 lower limit after -0.07 m: 2179 mm off the path, every joint saturated).  This rule moves the ends of the range in
 to the kinematic edges (:mod:`harness.generators.edges`: from the kinematics alone, eq. 4, a margin inside each
 joint's range), so its braking envelope stops the path there as at a target: the same Move stops at
-s = -0.0549 m, 0.009 mm off the path, at rest, and the run reports where and why (:attr:`Rule.edge`).
+s = -0.0669 m, 0.010 mm off the path, at rest, and the run reports where and why (:attr:`Rule.edge`).
 
 It also refuses a saturated joint whose path speed (eq. 7) is beyond twice s_bar: near a turning point of
 gamma_i the slope dgamma_i/dq_i grows without bound and eq. (7) reads a slow joint as a path speed of hundreds
