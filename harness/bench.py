@@ -341,7 +341,7 @@ def python_split(
     stages = (
         _generator_stage(rec, inputs, control, h, bounds, paths),
         _primitive_stage(rec, inputs.s),
-        _osc_stage(Geometry.from_model_description(plant.model_description), inputs, tuple(control.P)),
+        _osc_stage(plant.geometry(), inputs, tuple(control.P)),
         _pid_stage(control, h, u0, bounds, inputs),
     )
     g, p, o, c = (t / len(rec) * 1e6 for t in _interleaved(stages, repeats))

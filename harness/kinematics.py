@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "DEFAULT_LIMIT_TOL",
+    "GEOMETRY_NAMES",
     "Geometry",
     "JointLimitError",
     "Joints",
@@ -51,6 +52,9 @@ __all__ = [
     "limit_violations",
     "wrist_point",
 ]
+
+GEOMETRY_NAMES = ("a2", "delta_x", "delta_y", "q_min[1]", "q_min[2]", "q_min[3]", "q_max[1]", "q_max[2]", "q_max[3]")
+"""The FMU parameters a :class:`Geometry` is made of."""
 
 Pose = tuple[float, float, float]
 """A tool pose (x [m], y [m], theta [rad]) in the base frame, eq. (3)."""
@@ -113,6 +117,17 @@ class Geometry:
                 raise ValueError(f"joint {i + 1}: q_min = {self.q_min[i]} is not below q_max = {self.q_max[i]}")
 
     @classmethod
+    def from_values(cls, value: Callable[[str], float]) -> Geometry:
+        """The geometry from ``value(name)`` of each of :data:`GEOMETRY_NAMES`."""
+        return cls(
+            a2=value("a2"),
+            delta_x=value("delta_x"),
+            delta_y=value("delta_y"),
+            q_min=(value("q_min[1]"), value("q_min[2]"), value("q_min[3]")),
+            q_max=(value("q_max[1]"), value("q_max[2]"), value("q_max[3]")),
+        )
+
+    @classmethod
     def from_model_description(cls, md: ModelDescription) -> Geometry:
         """Read the start values of ``a2``, ``delta_x``, ``delta_y``, ``q_min[1..3]``, ``q_max[1..3]`` by name.
 
@@ -129,16 +144,7 @@ class Geometry:
                 raise KeyError(f"variable {name!r} of the model description has no start value")
             return float(value)
 
-        def triple(name: str) -> Joints:
-            return (get(f"{name}[1]"), get(f"{name}[2]"), get(f"{name}[3]"))
-
-        return cls(
-            a2=get("a2"),
-            delta_x=get("delta_x"),
-            delta_y=get("delta_y"),
-            q_min=triple("q_min"),
-            q_max=triple("q_max"),
-        )
+        return cls.from_values(get)
 
     @classmethod
     def from_fmu(cls, fmu: str | os.PathLike[str]) -> Geometry:

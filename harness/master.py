@@ -293,7 +293,7 @@ def simulate(
         raise ValueError(f"{len(modes)} joystick modes for {n} alpha samples")
     if not (h > 0.0 and math.isfinite(h)):
         raise ValueError(f"communication step h = {h!r} must be a positive number")
-    geom = Geometry.from_model_description(plant.model_description)
+    geom = plant.geometry()
     bounds = tau_bounds(plant)
     pids = _pids(plant, control.gains, h, bounds, ordering)
     alphas: list[float] = np.asarray(alpha, dtype=float).tolist()

@@ -53,6 +53,8 @@ from fmpy.fmi2 import (
 from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 from fmpy.model_description import ModelDescription, ScalarVariable
 
+from .kinematics import GEOMETRY_NAMES, Geometry
+
 __all__ = [
     "BOOLEAN_OUTPUTS",
     "FMI_VERSIONS",
@@ -603,6 +605,11 @@ class Plant:
         self._fmi.set_float(self._fmu, refs, [v for _, values in arrays.values() for v in values])
         for name, (_, values) in arrays.items():
             self._parameter_values[name] = values
+
+    def geometry(self) -> Geometry:
+        """The arm's kinematic parameters and joint limits as this instance has them (the parameters it was made or
+        reset with, not the model description's start values)."""
+        return Geometry.from_values(dict(zip(GEOMETRY_NAMES, self.get(GEOMETRY_NAMES), strict=True)).__getitem__)
 
     def get(self, names: Sequence[str]) -> list[float]:
         """Any Real variables by name (parameters, calculated parameters, outputs, locals); not for the step loop."""

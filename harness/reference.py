@@ -222,7 +222,7 @@ def simulate(plant: Plant, rule: str, s_bar: dict[str, float], path_ranges: Sequ
     """Co-simulate ``len(alpha)`` steps of size h from the plant's state at rest: the chain of the module
     docstring, one stage after the other, every step."""
     dims = Dimensions(*plant.get(["a2", "delta_x", "delta_y"]))
-    geom = Geometry.from_model_description(plant.model_description)  # what the primitives' gamma_i take
+    geom = plant.geometry()  # what the primitives' gamma_i take
     bounds = (actuator_bound(plant, "tau_min"), actuator_bound(plant, "tau_max"))
     out = measure(plant)
     schedule = gains if isinstance(gains, GainSchedule) else None

@@ -154,3 +154,32 @@ def test_context_manager_closes_on_error() -> None:
     assert not unzipped.exists()
     with pytest.raises(ValueError, match="closed"):
         plant.step(1e-3)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_the_geometry_is_the_instances_own(fmi_version: int) -> None:
+    """A plant made with a2 and a joint limit set reports them, not the model description's start values: the
+    master's kinematics (the primitives, the operational-space control) take the geometry from here."""
+    from harness.kinematics import Geometry
+
+    with Plant(fmi_version=fmi_version) as plant:
+        default = Geometry.from_model_description(plant.model_description)
+    with Plant(fmi_version=fmi_version, parameters={"a2": 0.25, "q_max[2]": 1.1}) as plant:
+        geom = plant.geometry()
+    assert geom.a2 == 0.25 != default.a2
+    assert geom.q_max == (default.q_max[0], 1.1, default.q_max[2])
+    assert (geom.delta_x, geom.delta_y, geom.q_min) == (default.delta_x, default.delta_y, default.q_min)
+
+
+def test_a_run_with_a_set_geometry_tracks_the_arm_it_was_given() -> None:
+    """--set a2=... reaches the master's kinematics as well as the FMU: the run starts on the path (the pose
+    the primitive starts from is the FMU's own pose output) and stays within 1.5 mm of it."""
+    from harness.files import shipped_file
+    from harness.master import run_scenario
+    from harness.scenario import Scenario
+    from harness.verdict import judge
+
+    lift = Scenario.load(shipped_file("scenarios", "lift"))
+    longer = lift.with_overrides(parameters={**lift.parameters, "a2": 0.2})
+    v = judge(run_scenario(longer), longer)
+    assert v.passed, v.failures
