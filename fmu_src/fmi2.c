@@ -209,6 +209,7 @@ void fmi2FreeInstance(fmi2Component component) {
     Instance *instance = (Instance *)component;
     if (!instance) return;
     wmi_log(&instance->core, WM_LOG_CALLS, WM_OK, "fmi2FreeInstance");
+    wmi_free_all_states(&instance->core);
     const fmi2CallbackFreeMemory free_memory = instance->cb.freeMemory;
     free_memory(instance->core.name);
     free_memory(instance);
@@ -270,6 +271,7 @@ fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], s
     for (size_t i = 0; i < nvr; i++) {
         const double *p = wmi_real_ptr(&c->model, vr[i]);
         REQUIRE(p, "fmi2GetReal: %u is not the value reference of a Real", (unsigned)vr[i]);
+        if (!wmi_finite_result(c, "fmi2GetReal", wm_name_of[vr[i]], *p)) return fmi2Error;
         value[i] = *p;
     }
     return fmi2OK;
@@ -419,6 +421,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2Value
         REQUIRE(wmi_unknown_row(vr), "fmi2GetDirectionalDerivative: %u is not an output, a state or a derivative",
                 (unsigned)vr);
         dvUnknown[i] = *wmi_real_ptr(&tangent, vr);
+        if (!wmi_finite_result(c, "fmi2GetDirectionalDerivative", wm_name_of[vr], dvUnknown[i])) return fmi2Error;
     }
     return fmi2OK;
 }
@@ -434,7 +437,7 @@ fmi2Status fmi2EnterEventMode(fmi2Component component) {
 fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo *eventInfo) {
     BEGIN(fmi2NewDiscreteStates);
     REQUIRE(eventInfo, "fmi2NewDiscreteStates: eventInfo is NULL");
-    wmi_log_flag_changes(c);
+    wmi_update_discrete_states(c);
     eventInfo->newDiscreteStatesNeeded = fmi2False;
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
@@ -481,8 +484,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component component, const fmi2Real x[], 
 fmi2Status fmi2GetDerivatives(fmi2Component component, fmi2Real derivatives[], size_t nx) {
     BEGIN(fmi2GetDerivatives);
     CHECK_NX("fmi2GetDerivatives", derivatives, nx, WM_NX);
-    wmi_get_derivatives(c, derivatives);
-    return fmi2OK;
+    return STATUS(wmi_get_derivatives(c, "fmi2GetDerivatives", derivatives));
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicators[], size_t ni) {

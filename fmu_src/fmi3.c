@@ -325,6 +325,7 @@ void fmi3FreeInstance(fmi3Instance instance) {
     Instance *c = (Instance *)instance;
     if (!c) return;
     wmi_log(&c->core, WM_LOG_CALLS, WM_OK, "fmi3FreeInstance");
+    wmi_free_all_states(&c->core);
     free(c->core.name);
     free(c);
 }
@@ -433,7 +434,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
         }
         unsigned first = 0, count = 0;
         resolve(c, "fmi3GetFloat64", vr[i], true, &first, &count);
-        for (unsigned k = 0; k < count; k++) values[j++] = *wmi_real_ptr(&c->model, first + k);
+        for (unsigned k = 0; k < count; k++, j++) {
+            values[j] = *wmi_real_ptr(&c->model, first + k);
+            if (!wmi_finite_result(c, "fmi3GetFloat64", wm_name_of[first + k], values[j])) return fmi3Error;
+        }
     }
     return fmi3OK;
 }
@@ -692,43 +696,39 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
  * The Jacobian of the unknowns (outputs, the state derivatives qd and qdd) with respect to the knowns (the states
  * q and qd, the inputs): forward mode gives J seed, adjoint mode seed^T J, column by column from wm_tangent. */
 
+/* The rows that a list of value references stands for, array elements in order; as many as the importer passes
+ * (repeats too, as FMI 2.0 takes them), so they live on the C heap. */
 typedef struct {
     size_t n;
-    unsigned rows[WM_N_VARIABLES];
+    unsigned *rows;
 } RowList;
 
-/* The rows of the value references, each checked to be a known (or unknown). */
+/* The rows of the value references, each checked to be a known (or unknown), n_expected of them. */
 static bool rows_of(WmInstance *c, const char *function, const fmi3ValueReference vr[], size_t nvr, bool known,
                     size_t n_expected, RowList *out) {
     out->n = 0;
+    out->rows = NULL;
+    size_t n = 0;
     for (size_t i = 0; i < nvr; i++) {
-        unsigned first = 0, count = 0;
         const int v = wm3_variable_of(layout_of(c), vr[i]);
-        if (v < 0 || vr[i] >= WM_N_REALS) {
-            wmi_fail(c, "%s: %u is not the value reference of a Float64 %s", function, (unsigned)vr[i],
-                 known ? "input or state" : "output, state or derivative");
-            return false;
-        }
-        first = layout_of(c)->var[v].first;
-        count = layout_of(c)->var[v].count;
-        for (unsigned k = 0; k < count; k++) {
-            const bool ok = known ? wmi_known_row(first + k) : wmi_unknown_row(first + k);
-            if (!ok) {
-                wmi_fail(c, "%s: %s is not %s", function, wm_name_of[first + k],
-                     known ? "an input or a state" : "an output, a state or a derivative");
-                return false;
-            }
-            if (out->n == WM_N_VARIABLES) {
-                wmi_fail(c, "%s: more than %d values", function, WM_N_VARIABLES);
-                return false;
-            }
-            out->rows[out->n++] = first + k;
-        }
+        if (v < 0 || vr[i] >= WM_N_REALS)
+            return wmi_fail(c, "%s: %u is not the value reference of a Float64 %s", function, (unsigned)vr[i],
+                            known ? "input or state" : "output, state or derivative");
+        const Wm3Variable *var = &layout_of(c)->var[v];
+        for (unsigned k = 0; k < var->count; k++)
+            if (!(known ? wmi_known_row(var->first + k) : wmi_unknown_row(var->first + k)))
+                return wmi_fail(c, "%s: %s is not %s", function, wm_name_of[var->first + k],
+                                known ? "an input or a state" : "an output, a state or a derivative");
+        n += var->count;
     }
-    if (out->n != n_expected) {
-        wmi_fail(c, "%s: the %s stand for %zu values, not %zu", function, known ? "knowns" : "unknowns", out->n,
-             n_expected);
-        return false;
+    if (n != n_expected)
+        return wmi_fail(c, "%s: the %s stand for %zu values, not %zu", function, known ? "knowns" : "unknowns", n,
+                        n_expected);
+    out->rows = (unsigned *)malloc((n ? n : 1) * sizeof *out->rows);
+    if (!out->rows) return wmi_fail(c, "%s: out of memory for %zu values", function, n);
+    for (size_t i = 0; i < nvr; i++) {
+        const Wm3Variable *var = &layout_of(c)->var[wm3_variable_of(layout_of(c), vr[i])];
+        for (unsigned k = 0; k < var->count; k++) out->rows[out->n++] = var->first + k;
     }
     return true;
 }
@@ -738,26 +738,60 @@ static bool rows_of(WmInstance *c, const char *function, const fmi3ValueReferenc
                 (nSensitivity == 0 || sensitivity),                                                        \
             "%s: an array argument is NULL", function)
 
+/* J seed into sensitivity; false (failed) if a seed or a result is not a finite number. */
+static bool directional(WmInstance *c, const RowList *kn, const RowList *un, const fmi3Float64 seed[],
+                        fmi3Float64 sensitivity[]) {
+    static const char function[] = "fmi3GetDirectionalDerivative";
+    WmModel d;
+    memset(&d, 0, sizeof d);
+    for (size_t i = 0; i < kn->n; i++) {
+        if (!isfinite(seed[i]))
+            return wmi_fail(c, "%s: seed %g of %s is not a finite number", function, seed[i], wm_name_of[kn->rows[i]]);
+        *wmi_real_ptr(&d, kn->rows[i]) += seed[i];
+    }
+    wmi_refresh(c);
+    WmModel t;
+    wmi_tangent(c, &d, &t);
+    for (size_t i = 0; i < un->n; i++) {
+        sensitivity[i] = *wmi_real_ptr(&t, un->rows[i]);
+        if (!wmi_finite_result(c, function, wm_name_of[un->rows[i]], sensitivity[i])) return false;
+    }
+    return true;
+}
+
+/* seed^T J into sensitivity, one forward tangent per known; false (failed) if a number is not finite. */
+static bool adjoint(WmInstance *c, const RowList *kn, const RowList *un, const fmi3Float64 seed[],
+                    fmi3Float64 sensitivity[]) {
+    static const char function[] = "fmi3GetAdjointDerivative";
+    for (size_t i = 0; i < un->n; i++)
+        if (!isfinite(seed[i]))
+            return wmi_fail(c, "%s: seed %g of %s is not a finite number", function, seed[i], wm_name_of[un->rows[i]]);
+    wmi_refresh(c);
+    for (size_t j = 0; j < kn->n; j++) {
+        WmModel d, t;
+        memset(&d, 0, sizeof d);
+        *wmi_real_ptr(&d, kn->rows[j]) = 1.0;
+        wmi_tangent(c, &d, &t);
+        double s = 0.0;
+        for (size_t i = 0; i < un->n; i++) s += seed[i] * *wmi_real_ptr(&t, un->rows[i]);
+        sensitivity[j] = s;
+        if (!wmi_finite_result(c, function, wm_name_of[kn->rows[j]], s)) return false;
+    }
+    return true;
+}
+
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     BEGIN(fmi3GetDirectionalDerivative);
     CHECK_DERIVATIVE_ARGS("fmi3GetDirectionalDerivative");
-    RowList kn, un;
-    if (!rows_of(c, "fmi3GetDirectionalDerivative", knowns, nKnowns, true, nSeed, &kn)) return fmi3Error;
-    if (!rows_of(c, "fmi3GetDirectionalDerivative", unknowns, nUnknowns, false, nSensitivity, &un)) return fmi3Error;
-    WmModel d;
-    memset(&d, 0, sizeof d);
-    for (size_t i = 0; i < kn.n; i++) {
-        REQUIRE(isfinite(seed[i]), "fmi3GetDirectionalDerivative: seed %g of %s is not a finite number", seed[i],
-                wm_name_of[kn.rows[i]]);
-        *wmi_real_ptr(&d, kn.rows[i]) += seed[i];
-    }
-    wmi_refresh(c);
-    WmModel t;
-    wmi_tangent(c, &d, &t);
-    for (size_t i = 0; i < un.n; i++) sensitivity[i] = *wmi_real_ptr(&t, un.rows[i]);
-    return fmi3OK;
+    RowList kn, un = {0, NULL};
+    const bool ok = rows_of(c, "fmi3GetDirectionalDerivative", knowns, nKnowns, true, nSeed, &kn) &&
+                    rows_of(c, "fmi3GetDirectionalDerivative", unknowns, nUnknowns, false, nSensitivity, &un) &&
+                    directional(c, &kn, &un, seed, sensitivity);
+    free(kn.rows);
+    free(un.rows);
+    return STATUS(ok);
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -765,24 +799,13 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
     BEGIN(fmi3GetAdjointDerivative);
     CHECK_DERIVATIVE_ARGS("fmi3GetAdjointDerivative");
-    RowList kn, un;
-    if (!rows_of(c, "fmi3GetAdjointDerivative", unknowns, nUnknowns, false, nSeed, &un)) return fmi3Error;
-    if (!rows_of(c, "fmi3GetAdjointDerivative", knowns, nKnowns, true, nSensitivity, &kn)) return fmi3Error;
-    for (size_t i = 0; i < un.n; i++)
-        REQUIRE(isfinite(seed[i]), "fmi3GetAdjointDerivative: seed %g of %s is not a finite number", seed[i],
-                wm_name_of[un.rows[i]]);
-    wmi_refresh(c);
-    /* sensitivity_j = sum_i seed_i dUnknown_i/dKnown_j: one forward tangent per known. */
-    for (size_t j = 0; j < kn.n; j++) {
-        WmModel d, t;
-        memset(&d, 0, sizeof d);
-        *wmi_real_ptr(&d, kn.rows[j]) = 1.0;
-        wmi_tangent(c, &d, &t);
-        double s = 0.0;
-        for (size_t i = 0; i < un.n; i++) s += seed[i] * *wmi_real_ptr(&t, un.rows[i]);
-        sensitivity[j] = s;
-    }
-    return fmi3OK;
+    RowList un, kn = {0, NULL};
+    const bool ok = rows_of(c, "fmi3GetAdjointDerivative", unknowns, nUnknowns, false, nSeed, &un) &&
+                    rows_of(c, "fmi3GetAdjointDerivative", knowns, nKnowns, true, nSensitivity, &kn) &&
+                    adjoint(c, &kn, &un, seed, sensitivity);
+    free(kn.rows);
+    free(un.rows);
+    return STATUS(ok);
 }
 
 /* ---------------------------------------------------------------- Model Exchange */
@@ -795,7 +818,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     REQUIRE(discreteStatesNeedUpdate && terminateSimulation && nominalsOfContinuousStatesChanged &&
                 valuesOfContinuousStatesChanged && nextEventTimeDefined && nextEventTime,
             "fmi3UpdateDiscreteStates: an output argument is NULL");
-    wmi_log_flag_changes(c);
+    wmi_update_discrete_states(c);
     *discreteStatesNeedUpdate = false;
     *terminateSimulation = false;
     *nominalsOfContinuousStatesChanged = false;
@@ -842,8 +865,7 @@ fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[],
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nx) {
     BEGIN(fmi3GetContinuousStateDerivatives);
     CHECK_N("fmi3GetContinuousStateDerivatives", derivatives, nx, WM_NX);
-    wmi_get_derivatives(c, derivatives);
-    return fmi3OK;
+    return STATUS(wmi_get_derivatives(c, "fmi3GetContinuousStateDerivatives", derivatives));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t ni) {

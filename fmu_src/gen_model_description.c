@@ -350,7 +350,7 @@ static int write_fmi3(const char *md_path, const char *build_path) {
           "    <Category name=\"logCalls\" description=\"Every FMI call\"/>\n"
           "  </LogCategories>\n",
           f);
-    fputs("  <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"1e-4\"/>\n", f);
+    fputs("  " WM_DEFAULT_EXPERIMENT "\n", f);
     if (write_variables3(f) || write_structure3(f)) {
         fclose(f);
         return 1;
@@ -408,7 +408,7 @@ int main(int argc, char **argv) {
           "    <Category name=\"logCalls\" description=\"Every FMI call with its arguments\"/>\n"
           "  </LogCategories>\n",
           f);
-    fputs("  <DefaultExperiment startTime=\"0\" stopTime=\"2\" stepSize=\"1e-4\"/>\n", f);
+    fputs("  " WM_DEFAULT_EXPERIMENT "\n", f);
     for (size_t i = 0; i < N_ROWS; i++) {
         if (rows[i].unit[0] == '\0') continue;
         int found = 0;

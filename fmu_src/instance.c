@@ -95,6 +95,7 @@ void wmi_init(WmInstance *c, const WmLayer *layer, const void *log_context, char
     for (int i = 0; i < WM_N_LOG_CATEGORIES; i++)
         c->log_on[i] = logging_on || i == WM_LOG_ERROR || i == WM_LOG_WARNING;
     wm_set_defaults(&c->model);
+    c->model.hold_modes = type == WM_ME;
     c->initial_stale = true;
 }
 
@@ -233,6 +234,7 @@ bool wmi_exit_initialization(WmInstance *c, const char *function) {
 
 void wmi_reset(WmInstance *c) {
     wm_set_defaults(&c->model);
+    c->model.hold_modes = c->type == WM_ME;
     c->state = WM_INSTANTIATED;
     c->initial_stale = true;
     c->stop_time_defined = false;
@@ -243,9 +245,31 @@ bool wmi_check_count(WmInstance *c, const char *function, size_t n, int expected
     return wmi_fail(c, "%s: the FMU has %d, not %zu, of them", function, expected, n);
 }
 
-void wmi_get_derivatives(WmInstance *c, double dx[]) {
+void wmi_update_discrete_states(WmInstance *c) {
+    wmi_refresh(c);
+    if (wm_update_modes(&c->model)) c->outputs_stale = true;
+    wmi_log_flag_changes(c);
+}
+
+#define WM_DERIVATIVE_NAME(STATE, DERIVATIVE) DERIVATIVE,
+static const char *const derivative_names[WM_NX] = {WM_STATES(WM_DERIVATIVE_NAME)};
+#undef WM_DERIVATIVE_NAME
+
+bool wmi_finite_result(WmInstance *c, const char *function, const char *name, double v) {
+    /* In the error state the values are for diagnosis, after the error that made them was reported. */
+    if (isfinite(v) || c->state == c->layer->error_state) return true;
+    return wmi_fail(c,
+                    "%s: %s = %g at t = %g is not a finite number: the states, inputs or seeds are beyond what the "
+                    "arm's equations hold in double precision",
+                    function, name, v, c->model.time);
+}
+
+bool wmi_get_derivatives(WmInstance *c, const char *function, double dx[]) {
     wmi_refresh(c);
     wm_derivatives(&c->model, c->model.x, dx);
+    for (int i = 0; i < WM_NX; i++)
+        if (!wmi_finite_result(c, function, derivative_names[i], dx[i])) return false;
+    return true;
 }
 
 void wmi_get_event_indicators(WmInstance *c, double z[]) {
@@ -271,22 +295,36 @@ bool wmi_set_continuous_states(WmInstance *c, const char *function, const double
     return true;
 }
 
-/* Substeps of one doStep beyond which the call is refused rather than left to run for hours. */
-#define MAX_SUBSTEPS 1.0e8
+/* Substeps of one doStep beyond which the call is refused rather than left to run for seconds (about 1.5 us each
+ * on one core: README, "Limits"). */
+#define MAX_SUBSTEPS 1.0e6
+
+/* How far a time the importer passes may be from the FMU's: 1e-9 of |t|, for masters that add up their steps and
+ * drift by rounding, but never more than a millionth of the step (so a step backwards is refused at any t) nor
+ * less than 4 units in the last place of t (the rounding of t + h itself). */
+static double time_slack(double t, double h) {
+    const double ulp = nextafter(fabs(t), INFINITY) - fabs(t);
+    return fmax(fmin(1e-9 * (1.0 + fabs(t)), 1e-6 * h), 4.0 * ulp);
+}
 
 bool wmi_do_step(WmInstance *c, const char *function, double current_point, double h) {
     WmModel *m = &c->model;
     if (!(isfinite(h) && h > 0.0))
         return wmi_fail(c, "%s: communicationStepSize %g must be a positive number", function, h);
-    if (!(isfinite(current_point) && fabs(current_point - m->time) <= 1e-9 * (1.0 + fabs(m->time))))
+    if (!(isfinite(current_point) && fabs(current_point - m->time) <= time_slack(m->time, h)))
         return wmi_fail(c, "%s: currentCommunicationPoint %.17g is not the FMU's time %.17g", function, current_point,
                         m->time);
     const double end = current_point + h;
-    if (c->stop_time_defined && !(end <= c->stop_time + 1e-12 * (1.0 + fabs(c->stop_time))))
+    if (!(end > current_point))
+        return wmi_fail(c, "%s: a step of %g s does not advance the time %.17g (below a double's resolution there)",
+                        function, h, current_point);
+    if (c->stop_time_defined && !(end <= c->stop_time + time_slack(c->stop_time, h)))
         return wmi_fail(c, "%s: the step to %.17g goes past the stop time %.17g", function, end, c->stop_time);
     if (!(wm_substeps(&m->p, h) <= MAX_SUBSTEPS))
-        return wmi_fail(c, "%s: a step of %g s takes more than %g substeps of h_int = %g s", function, h,
-                        MAX_SUBSTEPS, m->p.h_int);
+        return wmi_fail(c,
+                        "%s: a step of %g s takes more than %g substeps of h_int = %g s (%.3g); make smaller steps "
+                        "or a larger h_int",
+                        function, h, MAX_SUBSTEPS, m->p.h_int, wm_substeps(&m->p, h));
     wm_advance(m, h);
     m->time = end;
     wm_update_outputs(m);
@@ -327,7 +365,7 @@ typedef struct {
     uint32_t machine_state;
     uint32_t fmu_type;
     uint32_t stop_time_defined;
-    uint32_t reserved;
+    uint32_t modes; /* Model Exchange's held sides (WmModel), 2 bits each: side + 1 */
     double stop_time;
     double reals[WM_N_REALS];
 } SerializedState;
@@ -349,6 +387,10 @@ static void capture(WmInstance *c, SerializedState *s) {
     s->fmu_type = (uint32_t)c->type;
     s->stop_time_defined = c->stop_time_defined ? 1u : 0u;
     s->stop_time = c->stop_time;
+    for (int i = 0; i < WM_NQ; i++) {
+        s->modes |= (uint32_t)(c->model.stop_mode[i] + 1) << (4 * i);
+        s->modes |= (uint32_t)(c->model.bound_mode[i] + 1) << (4 * i + 2);
+    }
     for (unsigned row = 0; row < WM_N_REALS; row++) s->reals[row] = *wmi_real_ptr(&c->model, row);
     s->checksum = checksum_of(c->layer, s);
 }
@@ -364,24 +406,47 @@ static bool valid_state(WmInstance *c, const char *function, const SerializedSta
         return wmi_fail(c, "%s: the FMU state holds an unknown machine state %u", function, (unsigned)m);
     if (s->stop_time_defined > 1u || (s->stop_time_defined && !isfinite(s->stop_time)))
         return wmi_fail(c, "%s: the FMU state holds an invalid stop time", function);
+    bool sides_valid = (s->modes >> (4 * WM_NQ)) == 0;
+    for (int k = 0; k < 2 * WM_NQ; k++) sides_valid &= ((s->modes >> (2 * k)) & 3u) != 3u;
+    if (!sides_valid) return wmi_fail(c, "%s: the FMU state holds an invalid end-stop or bound side", function);
     return true;
+}
+
+/* An FMU state as the importer holds it: the bytes, and its place in its instance's list of the states not yet
+ * freed, so that freeing the instance frees those too. */
+struct WmStateNode {
+    SerializedState s;
+    struct WmStateNode *prev, *next;
+    WmInstance *owner;
+};
+typedef struct WmStateNode StateNode;
+
+static StateNode *new_state(WmInstance *c) {
+    StateNode *node = (StateNode *)c->layer->allocate(c, sizeof *node);
+    if (!node) return NULL;
+    node->owner = c;
+    node->prev = NULL;
+    node->next = c->states;
+    if (c->states) c->states->prev = node;
+    c->states = node;
+    return node;
 }
 
 size_t wmi_state_size(void) { return sizeof(SerializedState); }
 
 bool wmi_get_state(WmInstance *c, const char *function, void **state) {
-    SerializedState *s = (SerializedState *)*state;
-    if (!s) {
-        s = (SerializedState *)c->layer->allocate(c, sizeof *s);
-        if (!s) return wmi_fail(c, "%s: out of memory", function);
+    StateNode *node = (StateNode *)*state;
+    if (!node) {
+        node = new_state(c);
+        if (!node) return wmi_fail(c, "%s: out of memory", function);
     }
-    capture(c, s);
-    *state = s;
+    capture(c, &node->s);
+    *state = node;
     return true;
 }
 
 bool wmi_set_state(WmInstance *c, const char *function, const void *state) {
-    const SerializedState *s = (const SerializedState *)state;
+    const SerializedState *s = &((const StateNode *)state)->s;
     if (!valid_state(c, function, s)) return false;
     WmModel restored = c->model;
     for (unsigned row = 0; row < WM_N_REALS; row++) *wmi_real_ptr(&restored, row) = s->reals[row];
@@ -393,6 +458,10 @@ bool wmi_set_state(WmInstance *c, const char *function, const void *state) {
     char msg[256] = "";
     if (!(restored_state & WM_BEFORE_INITIALIZED) && !wm_check_parameters(&restored, msg, sizeof msg))
         return wmi_fail(c, "%s: the FMU state is invalid: %s", function, msg);
+    for (int i = 0; i < WM_NQ; i++) {
+        restored.stop_mode[i] = (signed char)((s->modes >> (4 * i)) & 3u) - 1;
+        restored.bound_mode[i] = (signed char)((s->modes >> (4 * i + 2)) & 3u) - 1;
+    }
     c->model = restored;
     wm_calculate_parameters(&c->model);
     c->state = restored_state;
@@ -404,15 +473,28 @@ bool wmi_set_state(WmInstance *c, const char *function, const void *state) {
 }
 
 void wmi_free_state(WmInstance *c, void **state) {
+    (void)c; /* the state may be another instance's: its owner's list and memory callbacks free it */
     if (!state || !*state) return;
-    c->layer->release(c, *state);
+    StateNode *node = (StateNode *)*state;
+    WmInstance *owner = node->owner;
+    if (node->prev) node->prev->next = node->next;
+    else owner->states = node->next;
+    if (node->next) node->next->prev = node->prev;
+    owner->layer->release(owner, node);
     *state = NULL;
+}
+
+void wmi_free_all_states(WmInstance *c) {
+    while (c->states) {
+        void *state = c->states;
+        wmi_free_state(c, &state);
+    }
 }
 
 bool wmi_serialize_state(WmInstance *c, const char *function, const void *state, void *bytes, size_t size) {
     if (size < sizeof(SerializedState))
         return wmi_fail(c, "%s: size %zu is below the %zu bytes needed", function, size, sizeof(SerializedState));
-    memcpy(bytes, state, sizeof(SerializedState));
+    memcpy(bytes, &((const StateNode *)state)->s, sizeof(SerializedState));
     return true;
 }
 
@@ -423,12 +505,12 @@ bool wmi_deserialize_state(WmInstance *c, const char *function, const void *byte
     SerializedState copy;
     memcpy(&copy, bytes, sizeof copy);
     if (!valid_state(c, function, &copy)) return false;
-    SerializedState *s = (SerializedState *)*state;
-    if (!s) {
-        s = (SerializedState *)c->layer->allocate(c, sizeof *s);
-        if (!s) return wmi_fail(c, "%s: out of memory", function);
+    StateNode *node = (StateNode *)*state;
+    if (!node) {
+        node = new_state(c);
+        if (!node) return wmi_fail(c, "%s: out of memory", function);
     }
-    *s = copy;
-    *state = s;
+    node->s = copy;
+    *state = node;
     return true;
 }

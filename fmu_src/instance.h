@@ -45,6 +45,7 @@ extern const unsigned char wm_variability_of[WM_N_VARIABLES];
 extern const char *const wm_name_of[WM_N_VARIABLES];
 
 typedef struct WmLayer WmLayer;
+typedef struct WmStateNode WmStateNode;
 
 typedef struct {
     WmModel model;
@@ -59,6 +60,7 @@ typedef struct {
     bool stop_time_defined;
     double stop_time;
     bool logged_saturated[WM_NQ], logged_at_limit[WM_NQ];
+    WmStateNode *states; /* the FMU states this instance made that are not freed yet */
 } WmInstance;
 
 /* What one standard does its own way.  A layer's instance struct starts with its WmInstance, so the core's
@@ -143,8 +145,14 @@ void wmi_reset(WmInstance *c);
 const char *wmi_state_name(const WmInstance *c, unsigned state);
 /* Whether an array of n values has the expected length (the layer checks the pointer by its own rules). */
 bool wmi_check_count(WmInstance *c, const char *function, size_t n, int expected);
+/* Whether a result handed to the importer is a finite number (or the instance is in the error state, where values
+ * are for diagnosis); else fails naming it (name = v). */
+bool wmi_finite_result(WmInstance *c, const char *function, const char *name, double v);
+/* Model Exchange, in Event Mode: switch the end-stop and bound sides the indicators call for (wm_update_modes) and
+ * log the flags that changed. */
+void wmi_update_discrete_states(WmInstance *c);
 /* Model Exchange: the arrays of WM_NX (WM_NZ) values that the getters fill, at the current point. */
-void wmi_get_derivatives(WmInstance *c, double dx[]);
+bool wmi_get_derivatives(WmInstance *c, const char *function, double dx[]);
 void wmi_get_event_indicators(WmInstance *c, double z[]);
 void wmi_get_continuous_states(WmInstance *c, double x[]);
 void wmi_get_nominals(double x_nominal[]);
@@ -174,6 +182,8 @@ bool wmi_get_state(WmInstance *c, const char *function, void **state);
 /* Restore a captured state after checking it. */
 bool wmi_set_state(WmInstance *c, const char *function, const void *state);
 void wmi_free_state(WmInstance *c, void **state);
+/* At FreeInstance: every FMU state of the instance that the importer did not free. */
+void wmi_free_all_states(WmInstance *c);
 bool wmi_serialize_state(WmInstance *c, const char *function, const void *state, void *bytes, size_t size);
 /* Check the bytes and copy them into *state, allocating it when NULL. */
 bool wmi_deserialize_state(WmInstance *c, const char *function, const void *bytes, size_t size, void **state);

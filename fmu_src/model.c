@@ -74,18 +74,17 @@ static void gravity(const WmModel *m, const Shared *s, double gq[WM_NQ]) {
     gq[2] = p->g * s->k * s->c13;
 }
 
-/* The end stop's effort on joint i, and whether the joint is in it. */
-static double stop_effort(const WmParams *p, int i, double q, double qd, bool *in_stop) {
-    double pen = 0.0;
-    if (q > p->q_max[i]) {
-        pen = q - p->q_max[i];
-    } else if (q < p->q_min[i]) {
-        pen = q - p->q_min[i];
-    } else {
-        *in_stop = false;
-        return 0.0;
-    }
-    *in_stop = true;
+/* The side of joint i's range the joint is on: in Model Exchange the side held since the last event, else from q
+ * (at the limit counts as in the stop). */
+static int stop_side(const WmModel *m, int i, double q) {
+    if (m->hold_modes) return m->stop_mode[i];
+    return q >= m->p.q_max[i] ? WM_ABOVE : (q <= m->p.q_min[i] ? WM_BELOW : WM_INSIDE);
+}
+
+/* The end stop's effort on joint i on that side: a spring-damper past the limit. */
+static double stop_effort(const WmParams *p, int i, int side, double q, double qd) {
+    if (side == WM_INSIDE) return 0.0;
+    const double pen = q - (side == WM_ABOVE ? p->q_max[i] : p->q_min[i]);
     return -p->k_stop[i] * pen - p->d_stop[i] * qd;
 }
 
@@ -117,9 +116,8 @@ static void acceleration(const WmModel *m, const double x[WM_NX], const Shared *
     coriolis(qd, s, v);
     gravity(m, s, gq);
     for (int i = 0; i < WM_NQ; i++) {
-        bool in_stop;
         const double tau = clamp(m->tau_cmd[i], p->tau_min[i], p->tau_max[i]);
-        r[i] = tau + stop_effort(p, i, q[i], qd[i], &in_stop) - v[i] - gq[i] - p->kf[i] * qd[i];
+        r[i] = tau + stop_effort(p, i, stop_side(m, i, q[i]), q[i], qd[i]) - v[i] - gq[i] - p->kf[i] * qd[i];
     }
     solve_spd(M, r, qdd);
 }
@@ -138,7 +136,7 @@ static void tool_pose(const WmParams *p, const double q[WM_NQ], const Shared *s,
 
 void wm_update_outputs(WmModel *m) {
     const WmParams *p = &m->p;
-    const double *q = m->x, *qd = m->x + WM_NQ;
+    const double *q = m->x;
     const Shared s = shared(m, q);
     WmOutputs *o = &m->out;
     acceleration(m, m->x, &s, o->qdd);
@@ -146,8 +144,9 @@ void wm_update_outputs(WmModel *m) {
     tool_pose(p, q, &s, o->pose);
     for (int i = 0; i < WM_NQ; i++) {
         o->tau[i] = clamp(m->tau_cmd[i], p->tau_min[i], p->tau_max[i]);
-        o->saturated[i] = m->tau_cmd[i] <= p->tau_min[i] || m->tau_cmd[i] >= p->tau_max[i];
-        stop_effort(p, i, q[i], qd[i], &o->at_limit[i]);
+        o->saturated[i] = m->hold_modes ? m->bound_mode[i] != WM_INSIDE
+                                        : m->tau_cmd[i] <= p->tau_min[i] || m->tau_cmd[i] >= p->tau_max[i];
+        o->at_limit[i] = stop_side(m, i, q[i]) != WM_INSIDE;
     }
 }
 
@@ -166,7 +165,9 @@ void wm_initialize(WmModel *m) {
     for (int i = 0; i < WM_NQ; i++) {
         m->x[i] = m->p.q_start[i];
         m->x[WM_NQ + i] = m->p.qd_start[i];
+        m->stop_mode[i] = m->bound_mode[i] = WM_INSIDE;
     }
+    wm_update_modes(m);
     wm_update_outputs(m);
 }
 
@@ -216,6 +217,12 @@ bool wm_check_parameters(const WmModel *m, char *msg, size_t size) {
     for (int i = 0; i < WM_NQ; i++) {
         if (!(p->q_min[i] < p->q_max[i])) {
             snprintf(msg, size, "q_min[%d] = %g must be below q_max[%d] = %g", i + 1, p->q_min[i], i + 1, p->q_max[i]);
+            return false;
+        }
+        /* The arm starts inside its range: a start in an end stop would fling it out at once. */
+        if (!(p->q_start[i] >= p->q_min[i] && p->q_start[i] <= p->q_max[i])) {
+            snprintf(msg, size, "q_start[%d] = %g is outside [q_min[%d], q_max[%d]] = [%g, %g]", i + 1, p->q_start[i],
+                     i + 1, i + 1, p->q_min[i], p->q_max[i]);
             return false;
         }
         /* Today's ranges (tau_min below 0, tau_max above) imply it; kept for when a range changes. */
@@ -300,8 +307,7 @@ void wm_tangent(const WmModel *m, const double dx[WM_NX], const double du[WM_NQ]
         /* The clamp passes a change of the command inside the bounds and none outside. */
         const bool inside = m->tau_cmd[i] > p->tau_min[i] && m->tau_cmd[i] < p->tau_max[i];
         d->tau[i] = inside ? du[i] : 0.0;
-        bool in_stop;
-        stop_effort(p, i, q[i], qd[i], &in_stop);
+        const bool in_stop = stop_side(m, i, q[i]) != WM_INSIDE;
         const double dstop = in_stop ? -p->k_stop[i] * dq[i] - p->d_stop[i] * dqd[i] : 0.0;
         dr[i] = d->tau[i] + dstop - dv[i] - d->tau_hold[i] - p->kf[i] * dqd[i] - dM_qdd[i];
     }
@@ -318,12 +324,40 @@ void wm_tangent(const WmModel *m, const double dx[WM_NX], const double du[WM_NQ]
     d->pose[2] = dq[0] + dq[2];
 }
 
+/* The indicators of value v against [lo, hi] with the side it is held on: each positive while v is on the inside of
+ * its bound and 0 where v crosses it; past a bound, that bound's indicator is moved by eps, so that it is -eps, not
+ * 0, just after the event that switched the side, and v must come eps back inside to leave. */
+static void bound_indicators(double v, double lo, double hi, double eps, int side, double *z_lo, double *z_hi) {
+    *z_lo = v - lo - (side == WM_BELOW ? eps : 0.0);
+    *z_hi = hi - v - (side == WM_ABOVE ? eps : 0.0);
+}
+
 void wm_event_indicators(const WmModel *m, double z[WM_NZ]) {
     const WmParams *p = &m->p;
     for (int i = 0; i < WM_NQ; i++) {
-        z[4 * i + 0] = m->x[i] - p->q_min[i];
-        z[4 * i + 1] = p->q_max[i] - m->x[i];
-        z[4 * i + 2] = m->tau_cmd[i] - p->tau_min[i];
-        z[4 * i + 3] = p->tau_max[i] - m->tau_cmd[i];
+        bound_indicators(m->x[i], p->q_min[i], p->q_max[i], WM_HYSTERESIS, m->stop_mode[i], &z[4 * i + 0],
+                         &z[4 * i + 1]);
+        bound_indicators(m->tau_cmd[i], p->tau_min[i], p->tau_max[i],
+                         WM_HYSTERESIS * fmax(-p->tau_min[i], p->tau_max[i]), m->bound_mode[i], &z[4 * i + 2],
+                         &z[4 * i + 3]);
     }
+}
+
+/* The side that indicators z_lo, z_hi call for: past the bound whose indicator is at or below 0. */
+static signed char side_of(double z_lo, double z_hi) {
+    return z_hi <= 0.0 ? WM_ABOVE : (z_lo <= 0.0 ? WM_BELOW : WM_INSIDE);
+}
+
+bool wm_update_modes(WmModel *m) {
+    double z[WM_NZ];
+    wm_event_indicators(m, z);
+    bool changed = false;
+    for (int i = 0; i < WM_NQ; i++) {
+        const signed char stop = side_of(z[4 * i + 0], z[4 * i + 1]);
+        const signed char bound = side_of(z[4 * i + 2], z[4 * i + 3]);
+        changed |= stop != m->stop_mode[i] || bound != m->bound_mode[i];
+        m->stop_mode[i] = stop;
+        m->bound_mode[i] = bound;
+    }
+    return changed;
 }

@@ -10,8 +10,13 @@
 
 #define WM_NQ 3
 #define WM_NX 6
-/* Per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd (end stops and actuator bounds). */
+/* Per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd (end stops and actuator bounds), each
+ * moved by WM_HYSTERESIS while the joint is past that bound (wm_event_indicators). */
 #define WM_NZ 12
+/* How far, relative to the bound's scale (1 for q in rad or m, |bound| for tau), a value must come back inside a
+ * bound it went past before Model Exchange lets the joint leave that bound: so no event indicator is zero just
+ * after the event that switched it, and an event-locating solver never finds the same root again at once. */
+#define WM_HYSTERESIS 1e-9
 
 #define WM_PI 3.14159265358979323846
 
@@ -46,6 +51,9 @@ typedef struct {
     bool at_limit[WM_NQ];
 } WmOutputs;
 
+/* Which side of a range a value is on: inside, past the upper or past the lower bound. */
+enum { WM_INSIDE = 0, WM_ABOVE = 1, WM_BELOW = -1 };
+
 typedef struct {
     WmParams p;
     WmCalculated c;
@@ -53,6 +61,11 @@ typedef struct {
     double tau_cmd[WM_NQ];
     double x[WM_NX];
     WmOutputs out;
+    /* Model Exchange holds, between events, which side of its range each joint (stop) and each command (bound)
+     * is on, and switches them only in wm_update_modes, so that the derivatives are smooth along every
+     * integrator step; Co-Simulation (hold_modes false) takes the sides from the values at each evaluation. */
+    bool hold_modes;
+    signed char stop_mode[WM_NQ], bound_mode[WM_NQ];
 } WmModel;
 
 /* Start values of the variables table; states zero until wm_initialize. */
@@ -83,5 +96,9 @@ double wm_substeps(const WmParams *p, double h);
 void wm_tangent(const WmModel *m, const double dx[WM_NX], const double du[WM_NQ], WmOutputs *d_out);
 
 void wm_event_indicators(const WmModel *m, double z[WM_NZ]);
+
+/* Model Exchange, at an event: switch the side of every stop and bound whose event indicator is at or below 0
+ * (and, with no side held yet, set them from the values).  Returns whether one changed. */
+bool wm_update_modes(WmModel *m);
 
 #endif

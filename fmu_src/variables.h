@@ -77,9 +77,9 @@
     X(VR_K_STOP1, "k_stop[1]", parameter, fixed, exact, 1.0e6, 0.0, 1.0e9, closed, "N.m/rad", p.k_stop[0], "", "End-stop stiffness of joint 1") \
     X(VR_K_STOP2, "k_stop[2]", parameter, fixed, exact, 1.0e6, 0.0, 1.0e9, closed, "N/m", p.k_stop[1], "", "End-stop stiffness of joint 2") \
     X(VR_K_STOP3, "k_stop[3]", parameter, fixed, exact, 1.0e6, 0.0, 1.0e9, closed, "N.m/rad", p.k_stop[2], "", "End-stop stiffness of joint 3") \
-    X(VR_D_STOP1, "d_stop[1]", parameter, fixed, exact, 1.0e4, 0.0, 1.0e7, closed, "N.m.s/rad", p.d_stop[0], "", "End-stop damping of joint 1") \
-    X(VR_D_STOP2, "d_stop[2]", parameter, fixed, exact, 1.0e4, 0.0, 1.0e7, closed, "N.s/m", p.d_stop[1], "", "End-stop damping of joint 2") \
-    X(VR_D_STOP3, "d_stop[3]", parameter, fixed, exact, 1.0e4, 0.0, 1.0e7, closed, "N.m.s/rad", p.d_stop[2], "", "End-stop damping of joint 3") \
+    X(VR_D_STOP1, "d_stop[1]", parameter, fixed, exact, 2.0e4, 0.0, 1.0e7, closed, "N.m.s/rad", p.d_stop[0], "", "End-stop damping of joint 1") \
+    X(VR_D_STOP2, "d_stop[2]", parameter, fixed, exact, 2.0e4, 0.0, 1.0e7, closed, "N.s/m", p.d_stop[1], "", "End-stop damping of joint 2") \
+    X(VR_D_STOP3, "d_stop[3]", parameter, fixed, exact, 2.0e4, 0.0, 1.0e7, closed, "N.m.s/rad", p.d_stop[2], "", "End-stop damping of joint 3") \
     X(VR_H_INT, "h_int", parameter, fixed, exact, 1.0e-4, 1.0e-7, 0.1, closed, "s", p.h_int, "", "Largest step of the internal fixed-step integrator (classical Runge-Kutta, Co-Simulation)") \
     X(VR_Q_START1, "q_start[1]", parameter, fixed, exact, 0.6, -3.141592653589793, 3.141592653589793, closed, "rad", p.q_start[0], "", "Initial position of joint 1") \
     X(VR_Q_START2, "q_start[2]", parameter, fixed, exact, 0.9, 0.0, 5.0, closed, "m", p.q_start[1], "", "Initial position of joint 2") \
@@ -147,6 +147,11 @@ enum { WM_N_REALS = 0 WM_REALS(WM_COUNT), WM_N_BOOLEANS = 0 WM_BOOLEANS(WM_COUNT
 #define WM3_EVENT_INDICATORS_NAME "z"
 #define WM3_EVENT_INDICATORS_DESCRIPTION \
     "Event indicators per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd"
+
+/* The experiment both model descriptions suggest: the Co-Simulation step is h_int's start value, and Model
+ * Exchange's tolerance one at which every relative tolerance from 1e-3 to 1e-8 was measured to keep the joints
+ * within 1 cm or 0.02 rad of their limits (README, "Model Exchange"). */
+#define WM_DEFAULT_EXPERIMENT "<DefaultExperiment startTime=\"0\" stopTime=\"2\" tolerance=\"1e-6\" stepSize=\"1e-4\"/>"
 
 /* {xxxxxxxx-xxxx-xxxx-xxxx-xxxxxxxxxxxx} and the terminating zero. */
 #define WM_GUID_SIZE 39

@@ -254,6 +254,38 @@ def with_stop_time(stop: float, h: float, start: float = 0.0) -> Call:
     return do
 
 
+def from_start(start: float, call: Call) -> Call:
+    """Set up with a start time, initialise, then ``call``."""
+
+    def do(i: Instance) -> int:
+        assert i.fmi2SetupExperiment(0, 0.0, start, 0, 0.0) == OK
+        assert i.fmi2EnterInitializationMode() == OK
+        assert i.fmi2ExitInitializationMode() == OK
+        return call(i)
+
+    return do
+
+
+def with_parameters(parameters: dict[str, float], call: Call) -> Call:
+    """Initialise with these parameters, then ``call``."""
+
+    def do(i: Instance) -> int:
+        i.initialize(parameters=parameters)
+        return call(i)
+
+    return do
+
+
+def flung(call: Call) -> Call:
+    """``call`` after joints moving at 1e200 rad/s (finite states whose equations overflow)."""
+
+    def do(i: Instance) -> int:
+        assert i.fmi2SetContinuousStates(reals(0.6, 0.9, 0.97, 1e200, 1e200, 1e200), NX) == OK
+        return call(i)
+
+    return do
+
+
 def diverging(i: Instance) -> int:
     """Initialise with an internal step far too coarse for the end stops, push into them and step on until the
     FMU gives up."""
@@ -704,6 +736,12 @@ NAN_INF = [
         ("fmi2GetDirectionalDerivative", "seed", "tau_cmd[1]", "is not a finite number")),
     Bad("directionalDerivative-seed-inf", ME, "continuous", directional("qd[2]", math.inf),
         ("fmi2GetDirectionalDerivative", "seed", "qd[2]", "is not a finite number")),
+    Bad("getDerivatives-overflow", ME, "continuous", flung(lambda i: i.fmi2GetDerivatives((c_double * NX)(), NX)),
+        ("fmi2GetDerivatives", "qdd[1] = ", "is not a finite number")),
+    Bad("getReal-output-overflow", ME, "continuous", flung(get_real("qdd[3]")),
+        ("fmi2GetReal", "qdd[3] = ", "is not a finite number")),
+    Bad("directionalDerivative-result-overflow", ME, "continuous", directional("qd[2]", 1e308, unknown="qdd[2]"),
+        ("fmi2GetDirectionalDerivative", "qdd[2] = ", "is not a finite number")),
     Bad("setupExperiment-startTime-nan", CS, "instantiated", lambda i: i.fmi2SetupExperiment(0, 0.0, math.nan, 0, 0),
         ("fmi2SetupExperiment", "startTime", "is not a finite number")),
     Bad("setupExperiment-tolerance-negative", CS, "instantiated",
@@ -720,6 +758,17 @@ STEPS = [
         for label, h in [("negative", -H), ("zero", 0.0), ("nan", math.nan), ("inf", math.inf)]
     ),
     Bad("doStep-h-huge", CS, "initialized", step(1e300), ("fmi2DoStep", "more than", "substeps")),
+    Bad("doStep-h-1e4-too-many-substeps", CS, "initialized", step(1e4),
+        ("fmi2DoStep", "a step of 10000 s takes more than 1e+06 substeps of h_int = 0.0001 s (1e+08)")),
+    Bad("doStep-h_int-1e-7-too-many-substeps", CS, "instantiated",
+        with_parameters({"h_int": 1e-7}, lambda i: i.fmi2DoStep(0.0, 0.5, 1)),
+        ("fmi2DoStep", "more than 1e+06 substeps of h_int = 1e-07 s")),
+    Bad("doStep-point-1s-backwards-at-t-1.7e9", CS, "instantiated",
+        from_start(1.7e9, lambda i: i.fmi2DoStep(1.7e9 - 1.0, H, 1)),
+        ("fmi2DoStep", "currentCommunicationPoint 1699999999 is not the FMU's time 1700000000")),
+    Bad("doStep-time-does-not-advance-at-t-1e17", CS, "instantiated",
+        from_start(1e17, lambda i: i.fmi2DoStep(1e17, 1.0, 1)),
+        ("fmi2DoStep", "a step of 1 s does not advance the time 1e+17")),
     Bad("doStep-point-backwards", CS, "initialized", stepped(step(H, offset=-H)),
         ("fmi2DoStep", "currentCommunicationPoint", "is not the FMU's time")),
     Bad("doStep-point-ahead", CS, "initialized", step(H, offset=1.0),
@@ -850,6 +899,10 @@ ABSURD = [
     ("tau_max[1]", -2000.0, "tau_max[1] = -2000 is outside its range (0.0, 1.0e5] N.m"),
     ("kf[2]", -1.0, "kf[2] = -1 is outside its range [0.0, 1.0e4] N.s/m"),
     ("d_stop[3]", -1.0, "d_stop[3] = -1 is outside its range [0.0, 1.0e7] N.m.s/rad"),
+    ("g", -9.81, "g = -9.81 is outside its range [0.0, 20.0] m/s2"),
+    ("h3", -1.0, "h3 = -1 is outside its range [0.0, 10.0] m"),
+    ("q_start[2]", 1.3, "q_start[2] = 1.3 is outside [q_min[2], q_max[2]] = [0.702, 1.202]"),
+    ("q_start[1]", -0.2, "q_start[1] = -0.2 is outside [q_min[1], q_max[1]] = [-0.1016, 1.3216]"),
 ]
 
 

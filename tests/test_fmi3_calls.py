@@ -336,6 +336,13 @@ def _(lib):
     return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
 
 
+@case("absurd parameter: q_start outside [q_min, q_max]", "q_start[2] = 1.3 is outside [q_min[2], q_max[2]]")
+def _(lib):
+    i = Instance(lib)
+    i.fmi3SetFloat64(vrs(lib.vr["q_start"]), 1, floats(0.6, 1.3, 0.97), 3)
+    return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
+
+
 @case("absurd parameter: h_int = 0", "invalid parameter: h_int")
 def _(lib):
     i = Instance(lib)
@@ -374,7 +381,7 @@ def _(lib):
     return _err(i, i.step(0.0, math.nan))
 
 
-@case("doStep with a huge step (1e300)", "takes more than 1e+08 substeps")
+@case("doStep with a huge step (1e300)", "takes more than 1e+06 substeps")
 def _(lib):
     i = cs(lib)
     return _err(i, i.step(0.0, 1e300))
@@ -391,6 +398,68 @@ def _(lib):
 def _(lib):
     i = cs(lib, stop=0.01)
     return _err(i, i.step(0.0, 0.02))
+
+
+@case("doStep of 1e4 s (1e8 substeps of h_int)", "a step of 10000 s takes more than 1e+06 substeps")
+def _(lib):
+    i = cs(lib)
+    return _err(i, i.step(0.0, 1e4))
+
+
+def _cs_from(lib: Library, start: float) -> Instance:
+    i = Instance(lib)
+    assert i.fmi3EnterInitializationMode(False, 0.0, start, False, 0.0) == OK
+    assert i.fmi3ExitInitializationMode() == OK
+    return i
+
+
+@case("doStep one second backwards at t = 1.7e9", "currentCommunicationPoint 1699999999 is not the FMU's time")
+def _(lib):
+    i = _cs_from(lib, 1.7e9)
+    assert i.step(1.7e9, 1e-3) == OK
+    return _err(i, i.step(1.7e9 - 1.0, 1e-3))
+
+
+@case("doStep that does not advance the time (1 s at t = 1e17)", "a step of 1 s does not advance the time 1e+17")
+def _(lib):
+    i = _cs_from(lib, 1e17)
+    return _err(i, i.step(1e17, 1.0))
+
+
+# ---------------------------------------------------------------- results that are not finite numbers
+def _flung(lib: Library) -> Instance:
+    """An ME instance whose joints move at 1e200 rad/s: finite states whose equations overflow."""
+    i = me(lib)
+    assert i.fmi3SetContinuousStates(floats(0.6, 0.9, 0.97, 1e200, 1e200, 1e200), 6) == OK
+    return i
+
+
+@case("derivatives that overflow (joints at 1e200 rad/s)", "fmi3GetContinuousStateDerivatives: qdd[1] = ")
+def _(lib):
+    i = _flung(lib)
+    return _err(i, i.fmi3GetContinuousStateDerivatives((c_double * 6)(), 6))
+
+
+@case("an output that overflows (joints at 1e200 rad/s)", "fmi3GetFloat64: qdd[1] = ")
+def _(lib):
+    i = _flung(lib)
+    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["qdd"]), 1, (c_double * 3)(), 3))
+
+
+@case("directional derivative that overflows (seed 1e308)", "fmi3GetDirectionalDerivative: qdd[1] = ")
+def _(lib):
+    i = me(lib)
+    out = (c_double * 3)()
+    return _err(i, i.fmi3GetDirectionalDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["qd"]), 1,
+                                                  floats(0.0, 1e308, 0.0), 3, out, 3))
+
+
+@case("adjoint derivative that overflows (seeds 1e308)", "fmi3GetAdjointDerivative: q[1] = ")
+def _(lib):
+    i = me(lib)
+    out = (c_double * 3)()
+    return _err(i, i.fmi3GetAdjointDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["q"]), 1,
+                                              floats(1e308, 1e308, 1e308), 3, out, 3))
 
 
 # ---------------------------------------------------------------- FMU state bytes
@@ -520,3 +589,22 @@ def test_warning_resource_path_leaves_instance_usable(lib: Library) -> None:
     c, _cb = lib.instantiate_raw(True, resource=b"relative", sink=sink)
     assert c and sink[0].status == WARNING and sink[0].category == "logStatusWarning"
     lib.dll.fmi3FreeInstance(c)
+
+
+def test_derivatives_of_more_values_than_the_fmu_has(lib: Library) -> None:
+    """Knowns and unknowns may repeat, as many as the importer likes (FMI 2.0 takes any number too): 100 repeats
+    of tau_cmd (300 values) give 100 times the derivative of one, seeds added up."""
+    i = me(lib)
+    n = 100
+    one = (c_double * 3)()
+    assert i.fmi3GetDirectionalDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["tau_cmd"]), 1,
+                                          floats(0.01, -0.02, 0.03), 3, one, 3) == OK
+    many = (c_double * (3 * n))()
+    assert i.fmi3GetDirectionalDerivative(vrs(*[lib.vr["qdd"]] * n), n, vrs(*[lib.vr["tau_cmd"]] * n), n,
+                                          floats(*[0.01, -0.02, 0.03] * n), 3 * n, many, 3 * n) == OK, i.errors
+    assert list(many) == pytest.approx([n * v for v in one] * n, rel=1e-12)
+    adjoint = (c_double * (3 * n))()
+    assert i.fmi3GetAdjointDerivative(vrs(*[lib.vr["qdd"]] * n), n, vrs(*[lib.vr["tau_cmd"]] * n), n,
+                                      floats(*[1.0, 0.0, 0.0] * n), 3 * n, adjoint, 3 * n) == OK, i.errors
+    assert all(math.isfinite(v) for v in adjoint)
+    i.free()

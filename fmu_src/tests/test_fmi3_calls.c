@@ -254,5 +254,55 @@ int main(void) {
         CHECK(fabs(lhs - rhs) <= 1e-9 * (1.0 + fabs(lhs)));
         fmi3FreeInstance(c);
     }
+
+    /* adversarial use: many values in one derivative call, results that overflow, times far from 0, states left
+     * to fmi3FreeInstance (the sanitizer build and valgrind see a leak if it does not free them) */
+    {
+        fmi3Instance c = me_continuous();
+        enum { N = 100 };
+        fmi3ValueReference knowns[N], unknowns[N];
+        double seeds[3 * N], sens[3 * N], one[3] = {0.01, 0.0, 0.0}, jv[3];
+        for (int i = 0; i < N; i++) {
+            knowns[i] = VR_TAU_CMD1;
+            unknowns[i] = VR_QDD1;
+            seeds[3 * i] = 0.01;
+            seeds[3 * i + 1] = seeds[3 * i + 2] = 0.0;
+        }
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, unknowns, N, knowns, N, seeds, 3 * N, sens, 3 * N), fmi3OK);
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, unknowns, 1, knowns, 1, one, 3, jv, 3), fmi3OK);
+        /* the repeated seeds add up, as in FMI 2.0 */
+        for (int i = 0; i < 3 * N; i++) CHECK(fabs(sens[i] - N * jv[i % 3]) <= 1e-9 * (1.0 + fabs(N * jv[i % 3])));
+        const double huge[3] = {0.0, 1e308, 0.0};
+        const fmi3ValueReference qd = VR_QD1, qdd = VR_QDD1;
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, &qdd, 1, &qd, 1, huge, 3, jv, 3), fmi3Error);
+        fmi3FreeInstance(c);
+        c = me_continuous();
+        const double fast[6] = {0.6, 0.9, 0.97, 1e200, 1e200, 1e200};
+        double dx[6];
+        CHECK_STATUS(fmi3SetContinuousStates(c, fast, 6), fmi3OK);
+        CHECK_STATUS(fmi3GetContinuousStateDerivatives(c, dx, 6), fmi3Error);
+        fmi3FreeInstance(c);
+
+        c = cs();
+        CHECK_STATUS(fmi3EnterInitializationMode(c, false, 0.0, 1.7e9, false, 0.0), fmi3OK);
+        CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3OK);
+        CHECK_STATUS(STEP(c, 1.7e9, 1e-3), fmi3OK);
+        CHECK_STATUS(STEP(c, 1.7e9 - 1.0, 1e-3), fmi3Error);
+        fmi3FreeInstance(c);
+        c = cs();
+        CHECK_STATUS(fmi3EnterInitializationMode(c, false, 0.0, 1e17, false, 0.0), fmi3OK);
+        CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3OK);
+        CHECK_STATUS(STEP(c, 1e17, 1.0), fmi3Error);
+        fmi3FreeInstance(c);
+        c = cs_stepping();
+        CHECK_STATUS(STEP(c, 0.0, 1e4), fmi3Error);
+        fmi3FMUState kept[10];
+        for (int i = 0; i < 10; i++) {
+            kept[i] = NULL;
+            CHECK_STATUS(fmi3GetFMUState(c, &kept[i]), fmi3OK);
+        }
+        CHECK_STATUS(fmi3FreeFMUState(c, &kept[3]), fmi3OK);
+        fmi3FreeInstance(c);
+    }
     return test_report("test_fmi3_calls");
 }

@@ -25,7 +25,7 @@ static Wm3Layout layout;
 /* The parameter values of one case, by row; `changed` lists the rows that differ from the start values. */
 typedef struct {
     double value[WM_N_REALS];
-    unsigned changed[2];
+    unsigned changed[3];
     unsigned n_changed;
 } Case;
 
@@ -36,18 +36,28 @@ static void change(Case *k, unsigned row, double v) {
     k->changed[k->n_changed++] = row;
 }
 
-/* q_min < q_max is one check across two rows, so a limit tested at the far end of its range needs its partner at
- * the far end of the partner's range.  Where the two ranges end together (q_min at the top of [-pi, pi], q_max at
- * the bottom) no partner is beyond the end, and the tested limit stays one ulp inside it. */
+/* q_min < q_max and q_min <= q_start <= q_max are checks across the rows of a joint, so a limit tested at the far
+ * end of its range needs its partner at the far end of the partner's range and the start moved inside.  Where the
+ * two ranges end together (q_min at the top of [-pi, pi], q_max at the bottom) no partner is beyond the end, and
+ * the tested limit stays one ulp inside it.  A start at the end of its range takes the limit on that side along
+ * (q_start's ranges are those of the limits). */
 static void keep_limits_ordered(Case *k, unsigned row) {
     if (row >= VR_Q_MIN1 && row <= VR_Q_MIN3) {
-        const unsigned partner = VR_Q_MAX1 + (row - VR_Q_MIN1);
+        const unsigned partner = VR_Q_MAX1 + (row - VR_Q_MIN1), start = VR_Q_START1 + (row - VR_Q_MIN1);
         if (k->value[row] >= k->value[partner]) change(k, partner, ranges[partner].max);
         if (k->value[row] >= k->value[partner]) change(k, row, nextafter(k->value[partner], -INFINITY));
+        if (k->value[start] < k->value[row]) change(k, start, k->value[row]);
+        if (k->value[start] > k->value[partner]) change(k, start, k->value[partner]);
     } else if (row >= VR_Q_MAX1 && row <= VR_Q_MAX3) {
-        const unsigned partner = VR_Q_MIN1 + (row - VR_Q_MAX1);
+        const unsigned partner = VR_Q_MIN1 + (row - VR_Q_MAX1), start = VR_Q_START1 + (row - VR_Q_MAX1);
         if (k->value[row] <= k->value[partner]) change(k, partner, ranges[partner].min);
         if (k->value[row] <= k->value[partner]) change(k, row, nextafter(k->value[partner], INFINITY));
+        if (k->value[start] > k->value[row]) change(k, start, k->value[row]);
+        if (k->value[start] < k->value[partner]) change(k, start, k->value[partner]);
+    } else if (row >= VR_Q_START1 && row <= VR_Q_START3) {
+        const unsigned lo = VR_Q_MIN1 + (row - VR_Q_START1), hi = VR_Q_MAX1 + (row - VR_Q_START1);
+        if (k->value[row] < k->value[lo]) change(k, lo, k->value[row]);
+        if (k->value[row] > k->value[hi]) change(k, hi, k->value[row]);
     }
 }
 
