@@ -74,11 +74,10 @@ static void gravity(const WmModel *m, const Shared *s, double gq[WM_NQ]) {
     gq[2] = p->g * s->k * s->c13;
 }
 
-/* The side of joint i's range the joint is on: in Model Exchange the side held since the last event, else from q
- * (at the limit counts as in the stop). */
+/* The side of joint i's range the joint is on, from q (past the limit, not at it): the equations take it from the
+ * state in both interfaces, so that the derivatives at any point an importer sets are the arm's. */
 static int stop_side(const WmModel *m, int i, double q) {
-    if (m->hold_modes) return m->stop_mode[i];
-    return q >= m->p.q_max[i] ? WM_ABOVE : (q <= m->p.q_min[i] ? WM_BELOW : WM_INSIDE);
+    return q > m->p.q_max[i] ? WM_ABOVE : (q < m->p.q_min[i] ? WM_BELOW : WM_INSIDE);
 }
 
 /* The end stop's effort on joint i on that side: a spring-damper past the limit. */
@@ -146,7 +145,7 @@ void wm_update_outputs(WmModel *m) {
         o->tau[i] = clamp(m->tau_cmd[i], p->tau_min[i], p->tau_max[i]);
         o->saturated[i] = m->hold_modes ? m->bound_mode[i] != WM_INSIDE
                                         : m->tau_cmd[i] <= p->tau_min[i] || m->tau_cmd[i] >= p->tau_max[i];
-        o->at_limit[i] = stop_side(m, i, q[i]) != WM_INSIDE;
+        o->at_limit[i] = (m->hold_modes ? m->stop_mode[i] : stop_side(m, i, q[i])) != WM_INSIDE;
     }
 }
 

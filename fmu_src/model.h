@@ -62,8 +62,9 @@ typedef struct {
     double x[WM_NX];
     WmOutputs out;
     /* Model Exchange holds, between events, which side of its range each joint (stop) and each command (bound)
-     * is on, and switches them only in wm_update_modes, so that the derivatives are smooth along every
-     * integrator step; Co-Simulation (hold_modes false) takes the sides from the values at each evaluation. */
+     * is on, and switches them only in wm_update_modes: the discrete outputs at_limit and saturated are these
+     * sides, and the event indicators move away from 0 by WM_HYSTERESIS past a bound.  The equations take the
+     * sides from the state in both interfaces; Co-Simulation (hold_modes false) takes the flags from it too. */
     bool hold_modes;
     signed char stop_mode[WM_NQ], bound_mode[WM_NQ];
 } WmModel;

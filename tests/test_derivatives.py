@@ -97,11 +97,15 @@ class ModelExchange:
         return [self.vars[n].valueReference for n in names]
 
     def set_point(self, x: Sequence[float], tau_cmd: Sequence[float]) -> None:
-        """Set the continuous states (in ModelStructure order) and the commanded efforts."""
+        """Set the continuous states (in ModelStructure order) and the commanded efforts. The jump to a new point
+        is an event, as for any importer that sets one: in Event Mode the flags (discrete outputs) follow."""
         for i, v in enumerate(x):
             self._x[i] = float(v)
         self.fmu.setContinuousStates(self._x, self.nx)
         self.fmu.setReal(self.vrs(INPUT_NAMES), [float(t) for t in tau_cmd])
+        self.fmu.enterEventMode()
+        self.fmu.newDiscreteStates()
+        self.fmu.enterContinuousTimeMode()
 
     def derivatives(self) -> np.ndarray:
         """fmi2GetDerivatives at the current point."""

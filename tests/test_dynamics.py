@@ -228,12 +228,15 @@ def test_free_motion_follows_newton_euler(model_description: ModelDescription) -
 
 
 def test_tool_pose_is_eq3(model_description: ModelDescription, arm: ne.Arm) -> None:
-    """x, y, theta of the FMU equal eq. (3) and the DH tool frame at random poses inside and past the limits."""
+    """x, y, theta of the FMU equal eq. (3) and the DH tool frame at random poses inside and beyond Table 3's
+    limits (there with the limits widened to hold the start, which must lie inside them)."""
     rng = np.random.default_rng(17)
     lo, hi = np.array(arm.q_min), np.array(arm.q_max)
     for k in range(6):
-        q = rng.uniform(lo - 0.05 * (hi - lo) * (k % 2), hi + 0.05 * (hi - lo) * (k % 2))
-        with Plant(parameters=joint_params("q_start", q)) as plant:
+        margin = 0.05 * (hi - lo) * (k % 2)
+        q = rng.uniform(lo - margin, hi + margin)
+        limits = joint_params("q_min", lo - margin) | joint_params("q_max", hi + margin)
+        with Plant(parameters=joint_params("q_start", q) | limits) as plant:
             pose = np.array(plant.real[POSE : POSE + 3])
         np.testing.assert_allclose(pose, eq3(arm, q), rtol=0, atol=1e-13)
         np.testing.assert_allclose(pose, arm.tool_pose(q), rtol=0, atol=1e-13)
@@ -293,21 +296,24 @@ def test_actuator_bounds_are_parameters(model_description: ModelDescription) -> 
 @pytest.mark.parametrize("joint", [0, 1, 2])
 @pytest.mark.parametrize("side", ["below", "above"])
 def test_at_limit_inside_a_stop(model_description: ModelDescription, arm: ne.Arm, joint: int, side: str) -> None:
-    """A joint started past its limit is at_limit (only that one), exactly at the limit it is not, and the stop
-    pushes it back."""
+    """A joint started exactly at its limit is not at_limit; moving outwards it is past the limit after a
+    millisecond, at_limit (only that one), and the stop pushes it back. (A start past a limit is refused.)"""
     mid = 0.5 * (np.array(arm.q_min) + np.array(arm.q_max))
     limit = arm.q_min[joint] if side == "below" else arm.q_max[joint]
     outward = -1.0 if side == "below" else 1.0
-    for depth, inside_stop in ((0.01, True), (1e-9, True), (0.0, False)):
-        q = mid.copy()
-        q[joint] = limit + outward * depth
-        with Plant(parameters={**joint_params("q_start", q), "g": 0.0}) as plant:
-            expected = [i == joint and inside_stop for i in range(3)]
-            assert at_limit_of(plant) == expected, f"q = {q}"
-            assert arm.at_limit(q) == expected
-            if depth == 0.01:
-                plant.step(1e-3)
-                assert outward * qd_of(plant)[joint] < 0.0, "the stop must push the joint back"
+    q, qd = mid.copy(), np.zeros(3)
+    q[joint], qd[joint] = limit, outward * 0.5
+    parameters = {**joint_params("q_start", q), **joint_params("qd_start", qd), "g": 0.0}
+    with Plant(parameters=parameters) as plant:
+        assert at_limit_of(plant) == [False] * 3
+        assert arm.at_limit(q) == [False] * 3
+        plant.step(1e-3)
+        expected = [i == joint for i in range(3)]
+        assert at_limit_of(plant) == expected
+        assert arm.at_limit(np.array(plant.real[Q : Q + 3])) == expected
+        for _ in range(30):
+            plant.step(1e-3)
+        assert outward * qd_of(plant)[joint] < 0.0, "the stop must push the joint back"
 
 
 def test_calculated_inertias(model_description: ModelDescription) -> None:

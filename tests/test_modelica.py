@@ -676,14 +676,17 @@ def test_stops_clamp_and_flags_match_the_fmu(case: str) -> None:
         return np.array([np.asarray(res[f"arm.{n}"])[0] for n in joint_names(name)])
 
     md = model_description()
+    # The FMU starts inside its limits (it refuses a q_start past them) and is set to the state past them; the
+    # jump is an event, in which the flags (discrete outputs) follow.
     defaults = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
-    defaults.update(zip(joint_names("q_start"), q0, strict=True))
-    defaults.update(zip(joint_names("qd_start"), qd0, strict=True))
     sv = StateVector()
     with instance("me") as f:
         initialise(f, defaults, 1.0, tau_cmd)
         enter_continuous_time_mode(f)
         dx = sv.derivatives(f, 0.0, [*q0, *qd0], tau_cmd)
+        f.enterEventMode()
+        f.newDiscreteStates()
+        f.enterContinuousTimeMode()
         tau = f.getReal(vrs(*joint_names("tau")))
         flags = {n: f.getBoolean(vrs(*joint_names(n))) for n in ("saturated", "at_limit")}
     np.testing.assert_allclose(dx[sv.index(joint_names("qd"))], at_start("qdd"), rtol=1e-9, atol=1e-9)

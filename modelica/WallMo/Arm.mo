@@ -52,7 +52,7 @@ model Arm "WallMo arm: revolute q1, prismatic q2, revolute q3, with actuator cla
   parameter Real k_stop[3](unit = {"N.m/rad", "N/m", "N.m/rad"}, each min = 0, each max = 1e9) = {1.0e6, 1.0e6, 1.0e6}
     "End-stop stiffness of joint i";
   parameter Real d_stop[3](unit = {"N.m.s/rad", "N.s/m", "N.m.s/rad"}, each min = 0, each max = 1e7)
-    = {1.0e4, 1.0e4, 1.0e4}
+    = {2.0e4, 2.0e4, 2.0e4}
     "End-stop damping of joint i";
 
   // Initial state
