@@ -146,7 +146,8 @@ enum { WM_N_REALS = 0 WM_REALS(WM_COUNT), WM_N_BOOLEANS = 0 WM_BOOLEANS(WM_COUNT
 #define WM3_VR_EVENT_INDICATORS WM_N_VARIABLES
 #define WM3_EVENT_INDICATORS_NAME "z"
 #define WM3_EVENT_INDICATORS_DESCRIPTION \
-    "Event indicators per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd"
+    "Event indicators per joint: q - q_min, q_max - q, tau_cmd - tau_min, tau_max - tau_cmd, each 1e-9 of its " \
+    "scale lower while past that bound (hysteresis)"
 
 /* The experiment both model descriptions suggest: the Co-Simulation step is h_int's start value, and Model
  * Exchange's tolerance one at which every relative tolerance from 1e-3 to 1e-8 was measured to keep the joints
