@@ -296,7 +296,7 @@ bool wmi_set_continuous_states(WmInstance *c, const char *function, const double
 }
 
 /* Substeps of one doStep beyond which the call is refused rather than left to run for minutes: a substep takes
- * about 2 us of one core, so the longest doStep allowed takes about 2 s (README, "The FMUs"). */
+ * 0.3 to 2 us of one core, so the longest doStep allowed takes at most a few seconds (README, "The FMUs"). */
 #define MAX_SUBSTEPS 1.0e6
 
 /* How far a time the importer passes may be from the FMU's: 1e-9 of |t|, for masters that add up their steps and
