@@ -286,5 +286,56 @@ int main(void) {
         CHECK_STATUS(fmi3GetFloat64(c, &past, 1, zv, 1), fmi3Error);
         fmi3FreeInstance(c);
     }
+
+    /* adversarial use: many values in one derivative call, results that overflow, times far from 0, states left
+     * to fmi3FreeInstance (the sanitizer build and valgrind see a leak if it does not free them) */
+    {
+        fmi3Instance c = me_continuous();
+        enum { N = 100 };
+        const size_t w = WM3_ARRAYS ? 3 : 1; /* values per reference: the vectors' arrays, or their first elements */
+        fmi3ValueReference knowns[N], unknowns[N];
+        double seeds[3 * N], sens[3 * N], one[3] = {0.01, 0.0, 0.0}, jv[3];
+        for (size_t i = 0; i < N; i++) {
+            knowns[i] = VR_TAU_CMD1;
+            unknowns[i] = VR_QDD1;
+            for (size_t j = 0; j < w; j++) seeds[w * i + j] = j == 0 ? 0.01 : 0.0;
+        }
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, unknowns, N, knowns, N, seeds, w * N, sens, w * N), fmi3OK);
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, unknowns, 1, knowns, 1, one, w, jv, w), fmi3OK);
+        /* the repeated seeds add up, as in FMI 2.0 */
+        for (size_t i = 0; i < w * N; i++) CHECK(fabs(sens[i] - N * jv[i % w]) <= 1e-9 * (1.0 + fabs(N * jv[i % w])));
+        /* a seed of 1e308 on qd2 overflows qdd1 (the arrays: on the second element of qd) */
+        const double huge[3] = {WM3_ARRAYS ? 0.0 : 1e308, WM3_ARRAYS ? 1e308 : 0.0, 0.0};
+        const fmi3ValueReference qd = WM3_ARRAYS ? VR_QD1 : VR_QD2, qdd = VR_QDD1;
+        CHECK_STATUS(fmi3GetDirectionalDerivative(c, &qdd, 1, &qd, 1, huge, w, jv, w), fmi3Error);
+        fmi3FreeInstance(c);
+        c = me_continuous();
+        const double fast[6] = {0.6, 0.9, 0.97, 1e200, 1e200, 1e200};
+        double dx[6];
+        CHECK_STATUS(fmi3SetContinuousStates(c, fast, 6), fmi3OK);
+        CHECK_STATUS(fmi3GetContinuousStateDerivatives(c, dx, 6), fmi3Error);
+        fmi3FreeInstance(c);
+
+        c = cs();
+        CHECK_STATUS(fmi3EnterInitializationMode(c, false, 0.0, 1.7e9, false, 0.0), fmi3OK);
+        CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3OK);
+        CHECK_STATUS(STEP(c, 1.7e9, 1e-3), fmi3OK);
+        CHECK_STATUS(STEP(c, 1.7e9 - 1.0, 1e-3), fmi3Error);
+        fmi3FreeInstance(c);
+        c = cs();
+        CHECK_STATUS(fmi3EnterInitializationMode(c, false, 0.0, 1e17, false, 0.0), fmi3OK);
+        CHECK_STATUS(fmi3ExitInitializationMode(c), fmi3OK);
+        CHECK_STATUS(STEP(c, 1e17, 1.0), fmi3Error);
+        fmi3FreeInstance(c);
+        c = cs_stepping();
+        CHECK_STATUS(STEP(c, 0.0, 1e4), fmi3Error);
+        fmi3FMUState kept[10];
+        for (int i = 0; i < 10; i++) {
+            kept[i] = NULL;
+            CHECK_STATUS(fmi3GetFMUState(c, &kept[i]), fmi3OK);
+        }
+        CHECK_STATUS(fmi3FreeFMUState(c, &kept[3]), fmi3OK);
+        fmi3FreeInstance(c);
+    }
     return test_report("test_fmi3_calls");
 }
