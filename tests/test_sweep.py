@@ -302,8 +302,20 @@ values = [0.0, 1000.0]
     assert [r["status"] for r in rows] == ["error", "ok"]
     assert "FMUCallError" in rows[0]["message"] and "tau_max[1] = 0 is outside its range" in rows[0]["message"]
     assert rows[1]["passed"] == "true"
+    # The time limit far from both cases' times (the refusal takes milliseconds, 20 s of Lift several seconds), so
+    # that a loaded machine does not turn the error into a timeout or let the run finish.
+    slow = _sweep(tmp_path, """
+name = "slow"
+base = "lift"
+[[axis]]
+key = "parameters.tau_max[1]"
+values = [0.0, 1000.0]
+[[axis]]
+key = "duration"
+values = [20.0]
+""")
     out2 = tmp_path / "out2"
-    assert wallmo(["sweep", str(path), "--out", str(out2), "--workers", "2", "--timeout", "0.05", "--quiet"]) == 3
+    assert wallmo(["sweep", str(slow), "--out", str(out2), "--workers", "2", "--timeout", "1.0", "--quiet"]) == 3
     assert [r["status"] for r in _rows(out2)] == ["error", "timeout"]
 
 
