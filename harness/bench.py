@@ -42,6 +42,7 @@ from .scenario import Scenario, shipped
 __all__ = [
     "ClosedLoop",
     "PythonSplit",
+    "StepSpeedup",
     "closed_loop",
     "do_step_us",
     "internal_step_ns",
@@ -316,18 +317,52 @@ def python_split(
     return PythonSplit(g, p, o, c, generator_identical=paths == recorded)
 
 
-def step_speedup(repeats: int = 5, fast: str = "lift_1ms", reference: str = "lift") -> tuple[float, float]:
-    """Wall seconds of two shipped scenarios (by default the Lift with the 1 ms gain schedule against the Lift at the
-    default 5e-5 s step), medians of interleaved runs: (fast, reference)."""
+@dataclass(frozen=True)
+class StepSpeedup:
+    """Medians (s) of a scenario at a long step against the same scenario at the default step: the whole run
+    (``wallmo run``'s work: loading the FMU, the step check, the loop, the recording) and the loop alone
+    (:func:`harness.master.simulate` on an instantiated plant)."""
+
+    fast: str
+    reference: str
+    fast_run: float
+    reference_run: float
+    fast_loop: float
+    reference_loop: float
+
+    @property
+    def run(self) -> float:
+        """Speed-up of the whole run."""
+        return self.reference_run / self.fast_run
+
+    @property
+    def loop(self) -> float:
+        """Speed-up of the loop alone."""
+        return self.reference_loop / self.fast_loop
+
+
+def step_speedup(repeats: int = 5, fast: str = "lift_1ms", reference: str = "lift") -> StepSpeedup:
+    """Two shipped scenarios (by default the Lift with the 1 ms gain schedule against the Lift at the default 5e-5 s
+    step), timed whole and loop alone, medians of interleaved runs."""
     from .master import run_scenario
-    from .scenario import Scenario, shipped
 
     a, b = Scenario.load(shipped(fast)), Scenario.load(shipped(reference))
-    fast_s, ref_s = [], []
+
+    def loop(sc: Scenario) -> float:
+        parameters, control, modes, alpha = scenario_inputs(sc, None)
+        with Plant(parameters=parameters) as plant:
+            t0 = time.perf_counter()
+            simulate(plant, control, modes, alpha, sc.step)
+            return time.perf_counter() - t0
+
+    runs: dict[str, list[float]] = {"fr": [], "rr": [], "fl": [], "rl": []}
     for _ in range(repeats):
-        fast_s.append(_median_seconds(lambda: run_scenario(a), 1))
-        ref_s.append(_median_seconds(lambda: run_scenario(b), 1))
-    return statistics.median(fast_s), statistics.median(ref_s)
+        runs["fr"].append(_median_seconds(lambda: run_scenario(a), 1))
+        runs["rr"].append(_median_seconds(lambda: run_scenario(b), 1))
+        runs["fl"].append(loop(a))
+        runs["rl"].append(loop(b))
+    med = {k: statistics.median(v) for k, v in runs.items()}
+    return StepSpeedup(fast, reference, med["fr"], med["rr"], med["fl"], med["rl"])
 
 
 def report(quick: bool = False) -> str:
@@ -336,7 +371,7 @@ def report(quick: bool = False) -> str:
     lists, wrapped, raw = do_step_us(steps=200 if quick else 20000, repeats=2 if quick else 5)
     cl = closed_loop(steps=500 if quick else None, repeats=1 if quick else 7)
     cl3 = closed_loop(steps=500 if quick else None, repeats=1 if quick else 7, fmi_version=3)
-    fast, ref = step_speedup(repeats=1 if quick else 5)
+    sp = step_speedup(repeats=1 if quick else 5)
     return "\n".join(
         [
             f"C model, one internal RK4 step (median):                   {ns:8.1f} ns",
@@ -358,7 +393,9 @@ def report(quick: bool = False) -> str:
             f"  real-time factor (simulated s per wall s):                {cl.realtime_factor:8.1f} x",
             f"{'the same on the FMI 3.0 FMU, per step:':<60}{cl3.total_us:8.2f} us"
             f"  (FMU calls {cl3.fmu_us:.2f} us, Python {cl3.python_us:.2f} us)",
-            f"lift_1ms (gain schedule, h = 1 ms) against lift (h = 5e-5 s): {ref / fast:8.1f} x faster"
-            f" ({1e3 * fast:.1f} ms against {1e3 * ref:.1f} ms)",
+            f"{sp.fast} against {sp.reference} (schedule at 1 ms against 5e-5 s), whole run: {sp.run:8.1f} x faster"
+            f" ({1e3 * sp.fast_run:.1f} ms against {1e3 * sp.reference_run:.1f} ms)",
+            f"{'  the loop alone (simulate):':<60}{sp.loop:8.1f} x faster"
+            f" ({1e3 * sp.fast_loop:.1f} ms against {1e3 * sp.reference_loop:.1f} ms)",
         ]
     )

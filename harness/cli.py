@@ -301,12 +301,13 @@ def _optimal(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from .sweep import load_sweep, run_sweep
     from .sweep.engines import DaskMissingError
+    from .sweep.spec import override_base
 
     if args.workers is not None and (args.scheduler or args.dask_local):
         print("wallmo sweep: --workers is for the local engine; give it or --scheduler / --dask-local",
               file=sys.stderr)
         return EXIT_USAGE
-    spec = load_sweep(args.spec)
+    spec = override_base(load_sweep(args.spec), args.step, args.gains)
     out = Path(args.out) if args.out else Path("out") / f"sweep_{spec.name}"
     try:
         outcome = run_sweep(
@@ -487,6 +488,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
     sweep.add_argument("--dask-local", type=positive_int, metavar="N", help="run on a Dask LocalCluster of N workers")
     sweep.add_argument("--timeout", type=positive, default=600.0, help="time limit of one case, s (default: 600)")
+    sweep.add_argument("--step", type=positive, metavar="H", help="every case's communication step in s instead of "
+                       "the base scenario's")
+    sweep.add_argument("--gains", metavar="FILE", help="a gains TOML file (fixed gains or a schedule) for every case "
+                       "instead of the base scenario's gains")
     sweep.add_argument("--keep-runs", action="store_true", help="also write each case's per-step CSV (DIR/runs)")
     sweep.add_argument("--quiet", action="store_true", help="no progress")
     sweep.set_defaults(func=_sweep)

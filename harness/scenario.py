@@ -324,8 +324,8 @@ def _pid_gains(tab: TomlTable, file: bool = False) -> PIDGains:
 
 def _schedule(top: TomlTable, tab: TomlTable) -> GainSchedule:
     """A GainSchedule from a gains file's ``[schedule]`` table (axes q1, q2, q3, per-node kp, ki, kd triples,
-    ``every``) and the file's top-level shared fields (derivative_filter, anti_windup, derivative_on_measurement;
-    defaults: PIDGains')."""
+    ``every``; payload classes: ``payload``, ``held``, ``settle``) and the file's top-level shared fields
+    (derivative_filter, anti_windup, derivative_on_measurement; defaults: PIDGains')."""
     base = PIDGains()
     shared_fields = {"derivative_filter": top.number("derivative_filter", base.derivative_filter),
                      "anti_windup": top.boolean("anti_windup", base.anti_windup),
@@ -357,10 +357,21 @@ def _schedule(top: TomlTable, tab: TomlTable) -> GainSchedule:
     if tables["kd"] is None:
         tables["kd"] = tuple((0.0, 0.0, 0.0) for _ in tables["kp"])
     every = tab.raw("every", 1)
+    payload = tab.raw("payload", [])
+    if not (isinstance(payload, list) and all(_is_number(v) for v in payload)):
+        raise tab.error("payload", f"expected an array of class boundaries in kg, got {payload!r}")
+    held_rows = tab.raw("held", [])
+    if not (isinstance(held_rows, list) and all(isinstance(r, list) and len(r) == 4 and all(_is_number(v) for v in r)
+                                                for r in held_rows)):
+        raise tab.error("held", "expected an array of [j1 at 0 kg, j2 at 0 kg, j1 per kg, j2 per kg] rows, one per "
+                        "node")
+    settle = tab.number("settle", 0.2)
     tab.finish()
     try:
         return GainSchedule((axes[0], axes[1], axes[2]), tables["kp"], tables["ki"], tables["kd"],
-                            every=every, **shared_fields)
+                            every=every, payload=tuple(float(v) for v in payload),
+                            held=tuple((float(a), float(b), float(c), float(d)) for a, b, c, d in held_rows),
+                            settle=settle, **shared_fields)
     except ValueError as e:
         raise tab.error(None, str(e)) from None
 

@@ -1,10 +1,19 @@
-"""Gain scheduling of the joint velocity PIDs (Table 5) on the measured configuration q.
+"""Gain scheduling of the joint velocity PIDs (Table 5) on the measured configuration q and the held effort.
 
 A :class:`GainSchedule` is a table of PID gains (kp, ki, kd per joint) at the nodes of a grid over the joint box;
 between nodes the gains are interpolated multilinearly in q, outside the grid the nearest boundary value is kept
-(q clamped to the grid).  The scheduling variable is what the controller measures, q, never a plant parameter: the
-payload is covered by tuning each node for every payload the arm can hold there (harness/tuning/schedule.py,
-docs/tuning.md for the experiment that chose q).
+(q clamped to the grid).  The scheduling variables are what the controller measures, never a plant parameter:
+
+* q, and
+* optionally the effort its integrators hold at rest, which reveals the payload: at rest the integrators carry
+  the gravity torque g(q, m), affine in the payload m.  A schedule with payload classes keeps, per q node, the
+  held efforts of joints 1 and 2 at 0 kg and per kg (``held``, tabulated offline from the linearisation's trim
+  torques, like the gains); the controller interpolates them at its q and takes the least-squares payload
+  estimate m_hat from the efforts it holds.  m_hat picks one of the classes (``payload``: the class boundaries in
+  kg), each with its own table of gains over q.  The estimate is taken at rest only (at the start, and again after
+  ``settle`` s with every joint at rest): moving, the integrators also carry inertial and friction torques.  Each
+  class's nodes are tuned over the payloads of the class (harness/tuning/schedule.py; docs/tuning.md for the
+  experiment that showed the payload is needed).
 
 :class:`ScheduledPIDs` runs :class:`harness.controllers.JointPIDs`' law with gains that follow q.  Gain changes are
 bumpless: before the step's command is formed, the integrator takes I += (kp_old - kp_new) e, so that
@@ -25,15 +34,24 @@ from dataclasses import dataclass
 from .controllers import JointPIDs, PIDGains, Triple
 
 Axes = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
+Held = tuple[float, float, float, float]
+"""Per q node: the held efforts of joints 1 and 2 at 0 kg (N m, N) and their slopes per kg of payload."""
+
+REST_SPEED = 1e-3
+"""|qd| (rad/s, m/s) below which a joint counts as at rest for the held-effort estimate."""
 
 
 @dataclass(frozen=True)
 class GainSchedule:
     """PID gains at the nodes of a grid over q = (q1, q2, q3): ``axes`` the node coordinates per joint (increasing,
     at least one each), ``kp``, ``ki``, ``kd`` one triple per node in C order (q3's index fastest, as
-    ``itertools.product(*axes)``).  ``derivative_filter``, ``anti_windup`` and ``derivative_on_measurement`` are
-    those of :class:`PIDGains`, the same at every node.  ``every``: the gains are looked up every that many
-    communication steps (1: every step)."""
+    ``itertools.product(*axes)``), one such table per payload class (class 0 first).  ``derivative_filter``,
+    ``anti_windup`` and ``derivative_on_measurement`` are those of :class:`PIDGains`, the same at every node.
+    ``every``: the gains are looked up every that many communication steps (1: every step).
+
+    Payload classes (module docstring): ``payload`` the class boundaries in kg of the estimated payload
+    (increasing; empty: one class, q alone), ``held`` one :data:`Held` per q node (required with classes),
+    ``settle`` the time at rest (s) before the estimate is taken again."""
 
     axes: Axes
     kp: tuple[Triple, ...]
@@ -43,6 +61,9 @@ class GainSchedule:
     anti_windup: bool = True
     derivative_on_measurement: bool = True
     every: int = 1
+    payload: tuple[float, ...] = ()
+    held: tuple[Held, ...] = ()
+    settle: float = 0.2
 
     def __post_init__(self) -> None:
         if len(self.axes) != 3:
@@ -50,29 +71,80 @@ class GainSchedule:
         for j, ax in enumerate(self.axes, start=1):
             if not ax or not all(math.isfinite(v) for v in ax) or any(b <= a for a, b in itertools.pairwise(ax)):
                 raise ValueError(f"schedule axis q{j} = {ax!r}: expected finite, strictly increasing node values")
-        n = math.prod(len(ax) for ax in self.axes)
+        if not all(math.isfinite(v) for v in self.payload) or any(
+                b <= a for a, b in itertools.pairwise(self.payload)):
+            raise ValueError(f"schedule payload = {self.payload!r}: expected finite, strictly increasing class "
+                             "boundaries (kg)")
+        if not self.payload and self.held:
+            raise ValueError("schedule held: a held-effort table without payload classes (payload = [...])")
+        n = self.n_nodes
+        per = f"{n} nodes x {self.classes} payload classes" if self.payload else f"{n} nodes (the axes' product)"
         for name in ("kp", "ki", "kd"):
             table = getattr(self, name)
-            if len(table) != n:
-                raise ValueError(f"schedule {name}: {len(table)} triples for {n} nodes (the axes' product)")
+            if len(table) != n * self.classes:
+                raise ValueError(f"schedule {name}: {len(table)} triples for {per}")
+        if self.payload and len(self.held) != n:
+            raise ValueError(f"schedule held: {len(self.held)} rows for {n} nodes (payload classes need one "
+                             "[j1 at 0 kg, j2 at 0 kg, j1 per kg, j2 per kg] per node)")
+        for k, row in enumerate(self.held):
+            if len(row) != 4 or not all(math.isfinite(v) for v in row) or row[2] ** 2 + row[3] ** 2 == 0.0:
+                raise ValueError(f"schedule held, node {k}: expected four finite numbers, the slopes not both "
+                                 f"zero, got {row!r}")
         if not (isinstance(self.every, int) and not isinstance(self.every, bool) and self.every >= 1):
             raise ValueError(f"schedule every = {self.every!r}: expected a whole number of steps >= 1")
-        for k in range(n):  # PIDGains checks each node's gains and the shared fields
-            self.node_gains(k)
+        if not (self.settle >= 0.0 and math.isfinite(self.settle)):
+            raise ValueError(f"schedule settle = {self.settle!r}: expected a time >= 0 s")
+        for c in range(self.classes):  # PIDGains checks each node's gains and the shared fields
+            for k in range(n):
+                self.node_gains(k, c)
 
     @property
     def shape(self) -> tuple[int, int, int]:
         """Nodes per axis."""
         return len(self.axes[0]), len(self.axes[1]), len(self.axes[2])
 
+    @property
+    def n_nodes(self) -> int:
+        """Nodes of the q grid (per payload class)."""
+        return math.prod(len(ax) for ax in self.axes)
+
+    @property
+    def classes(self) -> int:
+        """Payload classes (1: the schedule is on q alone)."""
+        return len(self.payload) + 1
+
+    def class_range(self, c: int) -> tuple[float, float]:
+        """The estimated payloads (kg) of class c: [lower, upper), unbounded at the ends."""
+        bounds = (-math.inf, *self.payload, math.inf)
+        return bounds[c], bounds[c + 1]
+
     def nodes(self) -> list[tuple[float, float, float]]:
-        """The node configurations, in the order of the gain tables."""
+        """The node configurations, in the order of (each class's) gain table."""
         return [(a, b, c) for a, b, c in itertools.product(*self.axes)]
 
-    def node_gains(self, k: int) -> PIDGains:
-        """The gains of node k."""
-        return PIDGains(kp=self.kp[k], ki=self.ki[k], kd=self.kd[k], derivative_filter=self.derivative_filter,
+    def node_gains(self, k: int, c: int = 0) -> PIDGains:
+        """The gains of node k in payload class c."""
+        i = c * self.n_nodes + k
+        return PIDGains(kp=self.kp[i], ki=self.ki[i], kd=self.kd[i], derivative_filter=self.derivative_filter,
                         anti_windup=self.anti_windup, derivative_on_measurement=self.derivative_on_measurement)
+
+    def estimate(self, q: Sequence[float], held: Sequence[float]) -> float:
+        """The payload (kg) whose gravity the held efforts of joints 1 and 2 (``held[0]``, ``held[1]``) balance at
+        configuration q: least squares on the affine held-effort table interpolated at q (NaN without classes)."""
+        if not self.payload:
+            return math.nan
+        a1 = a2 = b1 = b2 = 0.0
+        for k, w in self.weights(q):
+            r = self.held[k]
+            a1 += w * r[0]
+            a2 += w * r[1]
+            b1 += w * r[2]
+            b2 += w * r[3]
+        return (b1 * (held[0] - a1) + b2 * (held[1] - a2)) / (b1 * b1 + b2 * b2)
+
+    def payload_class(self, q: Sequence[float], held: Sequence[float]) -> int:
+        """The class the controller picks at rest at q holding efforts ``held`` (0 without classes)."""
+        return bisect.bisect_right(self.payload, self.estimate(q, held)) if self.payload else 0
 
     def weights(self, q: Sequence[float]) -> list[tuple[int, float]]:
         """(node index, weight) of the multilinear interpolation at q (q clamped to the grid); weights sum to 1."""
@@ -94,9 +166,10 @@ class GainSchedule:
                 out.append(((i * n2 + j) * n3 + k, w))
         return out
 
-    def gains_at(self, q: Sequence[float]) -> PIDGains:
-        """The interpolated gains at configuration q."""
-        wts = self.weights(q)
+    def gains_at(self, q: Sequence[float], c: int = 0) -> PIDGains:
+        """The interpolated gains at configuration q in payload class c."""
+        off = c * self.n_nodes
+        wts = [(off + k, w) for k, w in self.weights(q)]
 
         def blend(table: tuple[Triple, ...]) -> Triple:
             return (sum(w * table[k][0] for k, w in wts), sum(w * table[k][1] for k, w in wts),
@@ -105,6 +178,10 @@ class GainSchedule:
         return PIDGains(kp=blend(self.kp), ki=blend(self.ki), kd=blend(self.kd),
                         derivative_filter=self.derivative_filter, anti_windup=self.anti_windup,
                         derivative_on_measurement=self.derivative_on_measurement)
+
+    def gains_held(self, q: Sequence[float], held: Sequence[float]) -> PIDGains:
+        """The gains the controller runs at rest at q holding efforts ``held`` (its class, interpolated at q)."""
+        return self.gains_at(q, self.payload_class(q, held))
 
     @classmethod
     def fixed(cls, gains: PIDGains) -> GainSchedule:
@@ -120,16 +197,26 @@ class ScheduledPIDs(JointPIDs):
     they moved, shifts the integrators by (kp_old - kp_new) e before :meth:`JointPIDs.update` forms the command
     with the new constants.  The interpolation runs on plain floats (one tuple of (b, kp, ki h) per node, prepared
     once); a lookup still costs about eight PID updates, hence ``every`` (docs/tuning.md).  ``gains`` (JointPIDs')
-    are the gains at the start configuration q0."""
+    are the gains at the start configuration q0.
 
-    __slots__ = ("_count", "_every", "_n2", "_n3", "_node_consts", "schedule")
+    With payload classes the controller starts at rest holding ``u0``: its integrators' efforts give the class.
+    At a lookup with every joint's |qd| below :data:`REST_SPEED` it counts the time at rest; after
+    ``schedule.settle`` s of it the class is taken again from the integrators (``payload_class``), which is how a
+    payload picked up or set down reaches the gains.  A class change is a gain change like any other (bumpless)."""
+
+    __slots__ = ("_count", "_every", "_n2", "_n3", "_node_consts", "_rest", "_settle", "payload_class", "schedule")
 
     def __init__(self, schedule: GainSchedule, h: float, q0: Sequence[float], u0: Triple, tau_min: Triple,
                  tau_max: Triple) -> None:
-        super().__init__(schedule.gains_at(q0), h, u0, tau_min, tau_max)
+        cls = schedule.payload_class(q0, u0)
+        super().__init__(schedule.gains_at(q0, cls), h, u0, tau_min, tau_max)
         self.schedule = schedule
+        self.payload_class = cls
         self._every = schedule.every
         self._count = 0
+        self._rest = 0
+        # Lookups at rest before the class is taken again (none without classes).
+        self._settle = max(1, math.ceil(schedule.settle / (h * schedule.every))) if schedule.payload else 0
         _, self._n2, self._n3 = schedule.shape
         a = self._a
         # Per node the constants update uses, b = kd (1 - a) / h and ki h, in JointPIDs' _consts order.
@@ -154,6 +241,7 @@ class ScheduledPIDs(JointPIDs):
         (i0, i1, t1), (j0, j1, t2), (k0, k1, t3) = cells
         n2, n3 = self._n2, self._n3
         nodes = self._node_consts
+        off = self.payload_class * self.schedule.n_nodes
         acc = [0.0] * 9
         for i, wi in ((i0, 1.0 - t1), (i1, t1)):
             for j, wj in ((j0, 1.0 - t2), (j1, t2)):
@@ -161,7 +249,7 @@ class ScheduledPIDs(JointPIDs):
                 for k, wk in ((k0, 1.0 - t3), (k1, t3)):
                     w = wij * wk
                     if w:
-                        c = nodes[(i * n2 + j) * n3 + k]
+                        c = nodes[off + (i * n2 + j) * n3 + k]
                         for m in range(9):
                             acc[m] += w * c[m]
         return acc
@@ -170,6 +258,12 @@ class ScheduledPIDs(JointPIDs):
              m2: float = 0.0, m3: float = 0.0) -> Triple:
         """The commanded efforts at configuration q for the velocity errors e (m: -qd, as :meth:`update`)."""
         if self._count % self._every == 0:
+            if self._settle:
+                at_rest = abs(m1) < REST_SPEED and abs(m2) < REST_SPEED and abs(m3) < REST_SPEED
+                self._rest = self._rest + 1 if at_rest else 0
+                if self._rest >= self._settle:
+                    self._rest = 0
+                    self.payload_class = self.schedule.payload_class((q1, q2, q3), (self._I1, self._I2))
             c = self._consts
             b1, b2, b3, kp1, kp2, kp3, k1, k2, k3 = self._lookup(q1, q2, q3)
             # Bumpless: the command formed below with kp_new equals the one kp_old would give.

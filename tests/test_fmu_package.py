@@ -91,7 +91,7 @@ def test_wallmo_fmu_export(tmp_path: Path, fmu_file: Path) -> None:
 def test_benchmark_runs() -> None:
     """The benchmark is run by hand for its figures; this only checks that it runs and prints them."""
     text = bench.report(quick=True)
-    assert "ns" in text and "us" in text and "closed loop" in text and len(text.splitlines()) == 17
+    assert "ns" in text and "us" in text and "closed loop" in text and len(text.splitlines()) == 18
     # the FMU-only replay and the generator replayed alone did the run's own work
     assert "(replay identical: yes)" in text and "(generator replay identical: yes)" in text
 

@@ -135,11 +135,115 @@ def test_kd_is_optional_in_a_schedule(tmp_path: Path) -> None:
     assert read_gains(path).kd == ((0.0, 0.0, 0.0),) * 18  # type: ignore[union-attr]
 
 
+# -- payload classes from the held effort -------------------------------------------------------------------------
+LIGHT = PIDGains(kp=(2e3, 2e3, 2e3), ki=(1e5, 1e5, 1e5), kd=(0.0, 0.0, 0.0))
+HEAVY = PIDGains(kp=(4e3, 5e3, 6e3), ki=(1e5, 1e5, 1e5), kd=(0.0, 0.0, 0.0))
+
+
+def _held_row(q: tuple[float, float, float]) -> tuple[float, float, float, float]:
+    """An affine-in-q held-effort row (so the interpolation between nodes is exact): j1, j2 at 0 kg, per kg."""
+    return (100.0 + 50.0 * q[0], 40.0 - 10.0 * q[1], 8.0 + q[2], 5.0 - 2.0 * q[0])
+
+
+def _held(q: tuple[float, float, float], m: float) -> tuple[float, float, float]:
+    a1, a2, b1, b2 = _held_row(q)
+    return (a1 + b1 * m, a2 + b2 * m, 0.0)
+
+
+def _classed(settle: float = 0.05) -> GainSchedule:
+    """Two payload classes split at 50 kg on AXES: LIGHT below, HEAVY above, the same at every node."""
+    n = math.prod(len(a) for a in AXES)
+    nodes = list(itertools.product(*AXES))
+    return GainSchedule(AXES, (LIGHT.kp,) * n + (HEAVY.kp,) * n, (LIGHT.ki,) * n + (HEAVY.ki,) * n,
+                        (LIGHT.kd,) * 2 * n, payload=(50.0,), held=tuple(_held_row(q) for q in nodes),  # type: ignore[arg-type]
+                        settle=settle)
+
+
+def test_payload_estimate_and_class_from_the_held_effort() -> None:
+    """The estimate inverts the held-effort table at any q (exact here: the table is affine in q and in m); the
+    class is the one the estimate falls in; a schedule without classes has class 0 everywhere."""
+    s = _classed()
+    rng = np.random.default_rng(2)
+    for q in rng.uniform((0, 0.7, 0), (1, 1.2, 1.6), (10, 3)):
+        q = tuple(float(v) for v in q)
+        for m in (0.0, 20.0, 49.0, 51.0, 130.0):
+            assert s.estimate(q, _held(q, m)) == pytest.approx(m, abs=1e-9)
+            assert s.payload_class(q, _held(q, m)) == (m > 50.0)
+            g, want = s.gains_held(q, _held(q, m)), (HEAVY if m > 50.0 else LIGHT)
+            assert g.kp == pytest.approx(want.kp, rel=1e-14) and g.ki == pytest.approx(want.ki, rel=1e-14)
+    plain = _random_schedule()
+    assert plain.payload_class((0.5, 0.9, 0.8), (1e3, 1e3, 0.0)) == 0 and math.isnan(plain.estimate((0, 0, 0), (1, 1)))
+
+
+def test_the_controller_takes_the_class_at_rest_only() -> None:
+    """ScheduledPIDs starts in the class of the effort it holds (u0).  A payload picked up while moving (the
+    integrators wind up to the heavier holding effort) changes nothing until every joint has been at rest for
+    ``settle`` s; then the class is taken again and the gains switch, without a jump in the command."""
+    s = _classed(settle=0.05)
+    q = (0.4, 0.9, 0.6)
+    assert ScheduledPIDs(s, H, q, _held(q, 80.0), *BOUNDS).payload_class == 1
+    pid = ScheduledPIDs(s, H, q, _held(q, 20.0), *BOUNDS)
+    assert pid.payload_class == 0 and pid.gains == LIGHT
+    target = _held(q, 80.0)
+    steps = 50
+    e = tuple((t - u) / (k * H * steps) for t, u, k in zip(target, _held(q, 20.0), LIGHT.ki, strict=True))
+    for _ in range(steps):  # moving (qd = 0.1): the class stays
+        pid.step(*q, *e, -0.1, -0.1, -0.1)
+    assert pid.payload_class == 0 and pid.integral == pytest.approx(target, abs=1e-9)
+    u = None
+    for k in range(60):  # at rest, no error
+        u_next = pid.step(*q, 0.0, 0.0, 0.0)
+        if u is not None:
+            assert u_next == pytest.approx(u, abs=1e-9)
+        u = u_next
+        assert pid.payload_class == (1 if k >= 49 else 0), k
+    assert pid._consts[4:7] == HEAVY.kp
+
+
+def test_classed_schedule_file_round_trip(tmp_path: Path) -> None:
+    s = _classed(settle=0.3)
+    path = write_schedule(tmp_path / "c.toml", s)
+    assert read_gains(path) == s
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda t: t.replace("payload = [50.0]", "payload = [50.0, 20.0]"), "strictly increasing class boundaries"),
+    (lambda t: t.replace("payload = [50.0]", "payload = [60.0, 70.0]"), "for 18 nodes x 3 payload classes"),
+    (lambda t: t.replace("payload = [50.0]\n", ""), "without payload classes"),
+    (lambda t: t.replace("settle = 0.05", "settle = -1.0"), "settle"),
+    (lambda t: t.replace("held = [\n", "held = [\n  [1.0, 2.0],\n"), "held"),
+    (lambda t: t.replace("held = [\n", "held = [\n  [1.0, 2.0, 0.0, 0.0],\n"), "18 nodes"),
+])
+def test_classed_schedule_file_errors(tmp_path: Path, edit: object, message: str) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text(edit(schedule_toml(_classed())))  # type: ignore[operator]
+    with pytest.raises(ScenarioError, match=message):
+        read_gains(path)
+
+
+def test_class_payloads_end_at_the_heaviest_holdable() -> None:
+    """A class's node is tuned over its range widened by CLASS_ROOM and cut where the arm stops holding: the
+    heaviest holdable payload is held, a little more is not."""
+    from harness.tuning.schedule import CLASS_BOUNDS, CLASS_ROOM, class_payloads, heaviest_holdable, node_points
+
+    start = (0.6, 0.9, 0.9708)  # holds 80 kg (the scenarios), not 130 kg (lift_payload's comment)
+    m = heaviest_holdable(start)
+    assert 80.0 < m < 130.0
+    assert node_points(start, (m,)) and not node_points(start, (m + 0.01,))
+    assert class_payloads(CLASS_BOUNDS, 5, start) == (75.0 - CLASS_ROOM, 82.5, 90.0 + CLASS_ROOM)
+    top = class_payloads(CLASS_BOUNDS, 8, start)
+    assert top == () if m < 120.0 - CLASS_ROOM else top[-1] == m
+
+
 # -- the shipped schedule ------------------------------------------------------------------------------------------
 def test_shipped_schedule_covers_the_grid() -> None:
-    """scheduled_1ms.toml: the 5 x 5 x 5 nodes of the analysis grid, PI (kd = 0), every gain positive."""
+    """scheduled_1ms.toml: the 5 x 5 x 5 nodes of the analysis grid in the nine payload classes of CLASS_BOUNDS,
+    the held-effort table at every node, PI (kd = 0), every gain positive."""
+    from harness.tuning.schedule import CLASS_BOUNDS
+
     s = read_gains(SCHEDULED)
     assert isinstance(s, GainSchedule) and s.shape == (5, 5, 5)
+    assert s.payload == CLASS_BOUNDS and s.classes == 9 and len(s.held) == 125 and len(s.kp) == 9 * 125
     assert all(v > 0.0 for t in itertools.chain(s.kp, s.ki) for v in t)
     assert all(t == (0.0, 0.0, 0.0) for t in s.kd)
 
@@ -166,8 +270,9 @@ def test_scheduled_scenarios_at_1ms(name: str) -> None:
 
 def test_shipped_schedule_margins_near_the_scenarios() -> None:
     """The shipped schedule frozen at the nodes of the scenarios' start cell and at random configurations in it,
-    every holdable payload: PM >= 60 deg, GM >= 10 dB on every joint, the coupled sampled loop stable (the full
-    grid: `wallmo margins scheduled_1ms.toml --step 1e-3`, docs/tuning.md)."""
+    payloads on both sides of the scenarios' class boundaries, each with the class its held effort picks:
+    PM >= 60 deg, GM >= 10 dB on every joint, the coupled sampled loop stable (the full grid: `wallmo margins
+    scheduled_1ms.toml --step 1e-3`, docs/tuning.md)."""
     from harness.tuning.analysis import point_margins
     from harness.tuning.linearise import shared
     from harness.tuning.schedule import node_points
@@ -179,9 +284,8 @@ def test_shipped_schedule_margins_near_the_scenarios() -> None:
     rng = np.random.default_rng(5)
     inside = [tuple(float(v) for v in start + rng.uniform(-0.1, 0.1, 3)) for _ in range(2)]
     for q in (*corners, *inside):
-        gains = s.gains_at(q)
-        for op in node_points(q):
-            stable, ms = point_margins(op, gains, shared().geometry, 1e-3)
+        for op in node_points(q, (0.0, 40.0, 74.0, 76.0, 80.0, 89.0, 91.0, 110.0, 130.0)):
+            stable, ms = point_margins(op, s.gains_held(q, op.tau0), shared().geometry, 1e-3)
             assert stable and all(m.meets(60.0, 10.0) for m in ms), (q, op.payload, ms)
 
 
@@ -202,6 +306,39 @@ def test_margins_command_on_a_schedule(tmp_path: Path) -> None:
     args.func(args)
     text = (tmp_path / "rep" / "margins.md").read_text()
     assert "| 1 | nodes |" in text and "| 3 | between |" in text and "Coupled sampled loop" in text
+
+
+def test_tune_a_classed_schedule_with_progress() -> None:
+    """tune_schedule with payload classes on a two-node grid: each class's nodes tuned over the class's payloads
+    (the heavy class's kp higher on joint 3, whose inertia is the payload), the held-effort table from the
+    trims, a progress line per stage; the repair and the analysis run on the result (frozen points stable)."""
+    import io
+
+    from harness.tuning.progress import Progress
+    from harness.tuning.schedule import analyse_schedule, repair, tune_schedule
+
+    axes = ((0.5, 0.7), (0.9,), (0.97,))
+    log = io.StringIO()
+    progress = Progress("tune", 4, log, clock=itertools.count(step=10.0).__next__)  # a line at every update
+    s, results = tune_schedule(1e-3, axes, bounds=(40.0,), progress=progress)
+    assert s.classes == 2 and len(results) == 4 and all(r is not None and r.verified for r in results)
+    assert s.kp[2][2] > 1.5 * s.kp[0][2]  # the heavy class's lightest plant is heavier: kp_3 rises
+    mid = (0.6, 0.9, 0.97)
+    assert s.estimate(mid, _trim(mid, 80.0)) == pytest.approx(80.0, abs=1.0)
+    s2, _made = repair(s, 1e-3, [(0.6, 0.9, 0.97)], payloads=(0.0, 40.0, 80.0), progress=progress)
+    a = analyse_schedule(s2, 1e-3, 2, payloads=(0.0, 40.0, 80.0), progress=progress)
+    assert not a.unstable and a.n_nodes >= 4
+    lines = log.getvalue().splitlines()
+    assert lines[0].startswith("tune: stage 1/4 (tuning 2 nodes x 2 payload classes)")
+    assert any("stage 2/4 (repair at 1 in-between configurations, round 1)" in x for x in lines)
+    assert any("margins at the 2 node configurations" in x for x in lines)
+
+
+def _trim(q: tuple[float, float, float], m: float) -> tuple[float, float, float]:
+    from harness.tuning.linearise import shared
+
+    t = shared().operating_point(q, (0.0, 0.0, 0.0), m).tau0
+    return (float(t[0]), float(t[1]), float(t[2]))
 
 
 def test_a_sweep_runs_the_schedule(tmp_path: Path) -> None:

@@ -56,6 +56,26 @@ def test_smoke_sweep_expands_to_the_same_cases_every_time() -> None:
     assert all(0.1 <= c.axes["s_bar"] <= 1.0 for c in a)
 
 
+def test_step_and_gains_override_keeps_the_cases() -> None:
+    """`wallmo sweep --step --gains`: the same cases (axes, draws, start poses), every case at the new step with the
+    gains file; the name and the digest change, so a results folder is never resumed across the override."""
+    from harness.scenario import read_gains, shipped
+    from harness.sweep.spec import override_base
+
+    gains = shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml"
+    plain = load_sweep("smoke")
+    spec = override_base(plain, 1e-3, gains)
+    assert spec.name == "smoke_step0.001_tuned_1ms" and spec.digest != plain.digest
+    assert override_base(plain, 2e-3, gains).digest != spec.digest
+    assert override_base(plain) is plain
+    cases, base = check_cases(spec), check_cases(plain)
+    assert [c.axes for c in cases] == [c.axes for c in base]
+    for case, ref in zip(cases, base, strict=True):
+        sc, rf = case.scenario(), ref.scenario()
+        assert sc.step == 1e-3 and sc.pid == read_gains(gains) and sc.start_joints() == rf.start_joints()
+        assert sc.duration == pytest.approx(rf.duration, abs=1e-3)
+
+
 def test_grid_cases_of_one_draw_start_from_the_same_pose() -> None:
     """The traversal sweep crosses a generator axis with random draws: the three generators of a draw run the same
     case from the same start pose, so their rows compare like with like."""

@@ -32,7 +32,7 @@ import hashlib
 import json
 import math
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -482,6 +482,30 @@ def load_sweep(path: str | Path) -> SweepSpec:
     p = absolute(p)
     data = read_toml(p, str(p))
     return parse_sweep(data, p.parent, str(p), p.stem)
+
+
+def override_base(spec: SweepSpec, step: float | None = None, gains: str | Path | None = None) -> SweepSpec:
+    """``spec`` with its base scenario's communication ``step`` and/or gains file replaced (``wallmo sweep --step
+    --gains``: the same cases at another rate or with other gains, e.g. a gain schedule at 1 ms).  The name says
+    what changed (so the default results folder differs) and the digest covers it (a folder is never resumed across
+    an override); a base ``[control.pid]`` gives way to the gains file."""
+    if step is None and gains is None:
+        return spec
+    base = copy.deepcopy(dict(spec.base))
+    name = spec.name
+    if step is not None:
+        base["step"] = float(step)
+        name += f"_step{step:g}"
+    if gains is not None:
+        path = absolute(gains)
+        control = dict(base.get("control", {}))
+        control.pop("pid", None)
+        control["gains"] = str(path)
+        base["control"] = control
+        name += f"_{path.stem}"
+    extra = json.dumps([spec.digest, step, None if gains is None else str(absolute(gains))])
+    digest = hashlib.sha256(extra.encode()).hexdigest()[:16]
+    return replace(spec, name=name, base=base, digest=digest)
 
 
 def check_cases(spec: SweepSpec, steps: StepLimits | None = None) -> list[Case]:

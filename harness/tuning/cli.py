@@ -8,6 +8,7 @@ points on ``--workers`` processes (default: one per core; :mod:`harness.tuning.p
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 from pathlib import Path
@@ -157,6 +158,20 @@ def add_margins_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _class_bounds(text: str) -> tuple[float, ...]:
+    """``--classes``: 'none' or increasing payloads in kg, comma-separated."""
+    if text.strip().lower() == "none":
+        return ()
+    try:
+        bounds = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected payloads in kg, comma-separated, or 'none', got {text!r}"
+                                         ) from None
+    if not all(0.0 < b < math.inf for b in bounds) or any(b <= a for a, b in itertools.pairwise(bounds)):
+        raise argparse.ArgumentTypeError(f"expected increasing payloads > 0 kg, got {text!r}")
+    return bounds
+
+
 def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``tune``: PI gains for a communication step and target margins, written as a gains file."""
     p = subparsers.add_parser("tune", help="tune the joint PIDs for a communication step and target margins")
@@ -167,5 +182,8 @@ def add_tune_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="tune a gain schedule on q (every node of the 5x5x5 grid over its holdable payloads)")
     p.add_argument("--between", type=positive_int, default=100,
                    help="random in-between configurations of --schedule's analysis (default 100)")
+    p.add_argument("--classes", type=_class_bounds, default=None,
+                   help="--schedule's payload class boundaries in kg, comma-separated, or 'none' for a schedule on "
+                        "q alone (default 15,30,45,60,75,90,105,120)")
     p.set_defaults(func=_tune)
     return p

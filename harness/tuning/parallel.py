@@ -83,6 +83,16 @@ class _WorkerContext(SpawnContext):
     Process = _WorkerProcess
 
 
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` spawned workers with single-threaded BLAS that ignore SIGINT, for work that
+    is not a pass over fixed points (the gain schedule's nodes and configurations: harness/tuning/schedule.py)."""
+    return ProcessPoolExecutor(workers, mp_context=_WorkerContext(), initializer=_ignore_sigint)
+
+
 # A worker process's copy of the points, set once by _start_worker: the executor's initializer is the only way to
 # give every worker the same data before its first task.
 _POINTS: list[OperatingPoint] = []

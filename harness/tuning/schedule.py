@@ -1,47 +1,70 @@
-"""Tuning and analysis of a gain schedule on q (harness/schedule.py).
+"""Tuning and analysis of a gain schedule on q and the held effort (harness/schedule.py).
 
 Tuning: each node q_n of the schedule's grid is tuned like a fixed set of gains (:func:`harness.tuning.tune.tune`:
-the PI heuristic, then the integral refinement), but only over the operating points *at that configuration*: every
-payload of the grid the arm can hold there.  Over one configuration the payload spans joint 1's inertia at most
-9:1, against 49:1 over the whole box, which is what lets the gains rise (docs/tuning.md).  The nodes are tuned
-independently, on ``workers`` processes (each with its own FMU instance).  Between nodes the interpolated gains
-meet plants no node was tuned for, so :func:`repair` then lowers the gains around random in-between
-configurations where the targets are missed.
+the PI heuristic, then the integral refinement), but only over the operating points *at that configuration* and,
+with payload classes, *of that class*: the payloads of the class's range widened by :data:`CLASS_ROOM` kg on each
+side (the estimate's error, :func:`class_payloads`) that the arm can hold there.  Over one configuration the payload
+spans joint 1's inertia at most 9:1, against 49:1 over the whole box, and joint 3's inertia is almost all payload
+(23:1 at every configuration), which is what the classes take out (docs/tuning.md).  The held-effort table the
+controller estimates the payload from comes from the linearisation's trim torques at each node
+(:func:`held_table`).  The nodes are tuned independently, on ``workers`` processes (each with its own FMU
+instance).  Between nodes the interpolated gains meet plants no node was tuned for, so :func:`repair` then lowers
+the gains around random in-between configurations where the targets are missed.
 
-Analysis (:func:`analyse_schedule`): the frozen-configuration margins at every node and payload (the grid of the
-node tuning) and at random configurations between the nodes, where the interpolated gains meet plants no node was
-tuned for, with the coupled sampled loop's stability at each.  A frozen point is the linearisation at rest with the
-gains held: what it does not cover (the gains moving while the arm moves) is discussed in docs/tuning.md.
+Analysis (:func:`analyse_schedule`): the frozen-configuration margins at every node and at random configurations
+between the nodes, at every payload of :data:`ANALYSIS_PAYLOADS` the arm can hold there, with the gains of the
+class the controller picks from the effort held there (the interpolated table, as the controller does), and the
+coupled sampled loop's stability at each.  A frozen point is the linearisation at rest with the gains held: what
+it does not cover (the gains moving while the arm moves) is discussed in docs/tuning.md.
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
-import os
+import itertools
+import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, as_completed
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..controllers import PIDGains
 from ..files import Interrupted, replacing
-from ..schedule import Axes, GainSchedule
+from ..schedule import Axes, GainSchedule, Held
 from .analysis import PAYLOADS, Grid, WorstCase, point_margins
 from .linearise import OperatingPoint, shared
 from .loops import spectral_radius
+from .parallel import default_workers, worker_pool
+from .progress import Progress
 from .tune import Tuning, _fmt, tune
 
 SCHEDULE_GRID = Grid()
 """The schedule's nodes: the full analysis grid's 5 x 5 x 5 configurations (2 % inside the limits)."""
+CLASS_BOUNDS = (15.0, 30.0, 45.0, 60.0, 75.0, 90.0, 105.0, 120.0)
+"""Payload class boundaries (kg of the estimated payload) of ``wallmo tune --schedule``: nine classes 15 kg wide
+(the last 120-130 kg).  The experiment (docs/tuning.md) needs the payload known to about +-12 kg for Slide."""
+CLASS_ROOM = 3.0
+"""kg each class's nodes are tuned beyond the class's range: the estimate's error between nodes (the held-effort
+table interpolated in q: up to ~2 kg on the grid, docs/tuning.md) and its drift."""
+TOP_PAYLOAD = 130.0
+"""The heaviest payload tuned for and analysed (the grid's, Table 3's largest panel)."""
+ANALYSIS_PAYLOADS = tuple(float(m) for m in range(0, 131, 5))
+"""The payloads of the schedule's analysis (kg): every 5 kg, so that every class has points inside and at its
+boundaries."""
 REPAIR_SEEDS = (11, 12, 13, 14, 15, 16, 17)
 """Seeds of the random in-between configurations :func:`repair` runs on after tuning (the analysis uses seed 1,
 configurations the repair has not seen)."""
-REPAIR_ROOM = (0.5, 0.1)
+REPAIR_ROOM = (1.0, 0.2)
 """What :func:`repair` aims above the targets (deg of PM, dB of GM): the configurations it has not seen lie between
-those it has, and with no room they missed by up to 0.06 deg / 0.04 dB (docs/tuning.md)."""
+those it has; with no room the q-schedule missed by up to 0.06 deg / 0.04 dB there, and with 0.5 deg / 0.1 dB the
+schedule with payload classes by up to 0.7 deg (docs/tuning.md)."""
+REPAIR_PER_SEED = 200
+"""Random in-between configurations per seed of :data:`REPAIR_SEEDS` that :func:`repair` checks, besides the nodes
+(where a kp lowered for a gain margin costs phase margin)."""
 SCHEDULE_EVERY = 10
 """Steps between gain lookups of a tuned schedule: a lookup costs about eight PID updates (docs/tuning.md)."""
 
@@ -59,82 +82,192 @@ def node_points(q: Sequence[float], payloads: Sequence[float] = PAYLOADS) -> lis
     return [op for op in (lin.operating_point(q, (0.0, 0.0, 0.0), m) for m in payloads) if op.holdable]
 
 
+def held_table(axes: Axes) -> tuple[Held, ...]:
+    """Per node of ``axes`` the held efforts of joints 1 and 2 at 0 kg and their slopes per kg: the trim torques
+    of the linearisation at rest at 0 and :data:`TOP_PAYLOAD` kg (gravity is affine in the payload, so two
+    payloads give it exactly)."""
+    lin = shared()
+    rows = []
+    for q in itertools.product(*axes):
+        t0 = lin.operating_point(q, (0.0, 0.0, 0.0), 0.0).tau0
+        t1 = lin.operating_point(q, (0.0, 0.0, 0.0), TOP_PAYLOAD).tau0
+        rows.append((float(t0[0]), float(t0[1]), float((t1[0] - t0[0]) / TOP_PAYLOAD),
+                     float((t1[1] - t0[1]) / TOP_PAYLOAD)))
+    return tuple(rows)
+
+
+def heaviest_holdable(q: Sequence[float], top: float = TOP_PAYLOAD) -> float:
+    """The heaviest payload (kg, at most ``top``) the arm holds at rest at q, a hair inside the actuator bounds:
+    the held torque is affine in the payload, so two trims give it (-1 if not even 0 kg is held)."""
+    lin = shared()
+    light = lin.operating_point(q, (0.0, 0.0, 0.0), 0.0)
+    if not light.holdable:
+        return -1.0
+    slope = (lin.operating_point(q, (0.0, 0.0, 0.0), top).tau0 - light.tau0) / top
+    m = top
+    for t0, b, lo, hi in zip(light.tau0, slope, light.tau_min, light.tau_max, strict=True):
+        if b > 0.0:
+            m = min(m, (hi - t0) / b)
+        elif b < 0.0:
+            m = min(m, (lo - t0) / b)
+    return float(m if m >= top else m * (1.0 - 1e-6))
+
+
+def class_payloads(bounds: Sequence[float], c: int, q: Sequence[float], room: float = CLASS_ROOM,
+                   top: float = TOP_PAYLOAD) -> tuple[float, ...]:
+    """The payloads class c's node at q is tuned over: the ends and the middle of its range (boundaries
+    ``bounds``, 0 to ``top`` kg at the ends) widened by ``room`` kg (:data:`CLASS_ROOM`) and cut at the heaviest
+    payload held at q (the ends set the gains: the lightest caps kp, the heaviest ki); empty if the arm holds none
+    of them there; with no bounds, the grid's payloads."""
+    if not bounds:
+        return PAYLOADS
+    edges = (0.0, *bounds, top)
+    lo, hi = max(0.0, edges[c] - room), min(heaviest_holdable(q, top), edges[c + 1] + room)
+    return (lo, 0.5 * (lo + hi), hi) if hi >= lo else ()
+
+
 def tune_node(q: Sequence[float], h: float, pm: float = 60.0, gm_db: float = 10.0,
-              payloads: Sequence[float] = PAYLOADS) -> Tuning:
-    """The gains of one node: :func:`tune` over the holdable payloads at q."""
-    return tune(h, node_points(q, payloads), pm, gm_db)
+              payloads: Sequence[float] = PAYLOADS) -> Tuning | None:
+    """The gains of one node: :func:`tune` over the holdable ``payloads`` at q (None: the arm holds none)."""
+    points = node_points(q, payloads)
+    return tune(h, points, pm, gm_db) if points else None
 
 
-def _tune_node_job(args: tuple[tuple[float, float, float], float, float, float, tuple[float, ...]]) -> Tuning:
+def _tune_node_job(args: tuple[tuple[float, float, float], float, float, float, tuple[float, ...]]) -> Tuning | None:
     q, h, pm, gm_db, payloads = args
     return tune_node(q, h, pm, gm_db, payloads)
 
 
+def _run(pool: Executor | None, fn: Any, jobs: Sequence[Any], progress: Progress | None) -> list[Any]:
+    """``fn`` over ``jobs`` in order, on the pool if there is one, one progress point per job."""
+    if pool is None:
+        out = []
+        for j in jobs:
+            out.append(fn(j))
+            if progress:
+                progress.advance()
+        return out
+    futures = {pool.submit(fn, j): i for i, j in enumerate(jobs)}
+    results: list[Any] = [None] * len(jobs)
+    for f in as_completed(futures):
+        results[futures[f]] = f.result()
+        if progress:
+            progress.advance()
+    return results
+
+
 def tune_schedule(h: float, axes: Axes | None = None, pm: float = 60.0, gm_db: float = 10.0,
                   payloads: Sequence[float] = PAYLOADS, workers: int = 1, base: PIDGains | None = None,
-                  every: int = SCHEDULE_EVERY) -> tuple[GainSchedule, list[Tuning]]:
-    """A schedule over ``axes`` (default :func:`schedule_axes`) with every node tuned for step h and the targets
-    over the holdable ``payloads`` there; returns it with the node tunings (``verified`` False where a node's
-    tuning could not meet the targets).  ``base`` gives the shared fields (filter, anti-windup), ``every`` the
-    steps between lookups."""
+                  every: int = SCHEDULE_EVERY, bounds: Sequence[float] = (), pool: Executor | None = None,
+                  progress: Progress | None = None) -> tuple[GainSchedule, list[Tuning | None]]:
+    """A schedule over ``axes`` (default :func:`schedule_axes`) with every node tuned for step h and the targets:
+    over the holdable ``payloads`` there (no ``bounds``), or per payload class of ``bounds`` over the class's
+    payloads (:func:`class_payloads`).  Returns it with the node tunings, class by class (``verified`` False where
+    a node's tuning could not meet the targets; None where the arm holds no payload of the class at the node,
+    which then takes the lighter class's gains there).  ``base`` gives the shared fields (filter, anti-windup),
+    ``every`` the steps between lookups; the nodes run on ``pool`` (or ``workers`` new processes)."""
     axes = axes or schedule_axes()
     base = base or PIDGains()
     nodes = [(a, b, c) for a in axes[0] for b in axes[1] for c in axes[2]]
-    jobs = [(q, h, pm, gm_db, tuple(payloads)) for q in nodes]
-    if workers > 1:
-        # spawn: each worker opens its own FMU instance (a forked copy of the parent's would share its state).
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            results = list(pool.map(_tune_node_job, jobs))
+    classes = len(bounds) + 1
+    jobs = [(q, h, pm, gm_db, tuple(class_payloads(bounds, c, q) if bounds else payloads))
+            for c in range(classes) for q in nodes]
+    if progress:
+        progress.stage(f"tuning {len(nodes)} nodes x {classes} payload classes", len(jobs))
+    if pool is None and workers > 1:
+        with worker_pool(workers) as own:
+            results = _run(own, _tune_node_job, jobs, progress)
     else:
-        results = [_tune_node_job(j) for j in jobs]
+        results = _run(pool, _tune_node_job, jobs, progress)
+    gains: list[PIDGains] = []
+    for i, r in enumerate(results):
+        if r is not None:
+            gains.append(r.gains)
+        elif i >= len(nodes):
+            gains.append(gains[i - len(nodes)])
+        else:
+            raise ValueError(f"node {nodes[i]}: the arm holds none of the payloads {jobs[i][4]} kg there")
     schedule = GainSchedule(
-        axes, tuple(r.gains.kp for r in results), tuple(r.gains.ki for r in results),
-        tuple(r.gains.kd for r in results), base.derivative_filter, base.anti_windup, base.derivative_on_measurement,
-        every,
+        axes, tuple(g.kp for g in gains), tuple(g.ki for g in gains), tuple(g.kd for g in gains),
+        base.derivative_filter, base.anti_windup, base.derivative_on_measurement, every,
+        payload=tuple(bounds), held=held_table(axes) if bounds else (),
     )
     return schedule, results
 
 
-def _scaled(schedule: GainSchedule, nodes: Sequence[int], joint: int, kp: float, ki: float) -> GainSchedule:
-    """The schedule with joint's kp and ki multiplied by ``kp`` and ``ki`` at ``nodes``."""
-    j = joint - 1
+def _lowered(schedule: GainSchedule, lower: dict[tuple[int, int, int], bool], kp_step: float,
+             ki_step: float) -> GainSchedule:
+    """The schedule with, for each (class, joint, node) of ``lower``, the joint's ki there times ``ki_step`` (True:
+    a phase margin short) or its kp times ``kp_step`` (False: only gain margins short)."""
+    kp = [list(t) for t in schedule.kp]
+    ki = [list(t) for t in schedule.ki]
+    for (c, joint, k), phase in lower.items():
+        table, f = (ki, ki_step) if phase else (kp, kp_step)
+        table[c * schedule.n_nodes + k][joint - 1] *= f
+    return replace(schedule, kp=tuple((a, b, c) for a, b, c in kp), ki=tuple((a, b, c) for a, b, c in ki))
 
-    def scale(table: tuple[tuple[float, float, float], ...], f: float) -> tuple[tuple[float, float, float], ...]:
-        return tuple((*t[:j], t[j] * f, *t[j + 1:]) if k in nodes else t for k, t in enumerate(table))  # type: ignore[misc]
 
-    return replace(schedule, kp=scale(schedule.kp, kp), ki=scale(schedule.ki, ki))
+def failures(schedule: GainSchedule, h: float, q: Sequence[float], pm: float, gm_db: float,
+             payloads: Sequence[float]) -> dict[tuple[int, int], bool]:
+    """Where the frozen schedule misses the targets at configuration q: {(class, joint): phase margin short} over
+    the holdable ``payloads``, each with the class the effort held there picks."""
+    geometry = shared().geometry
+    failing: dict[tuple[int, int], bool] = {}
+    for op in node_points(q, payloads):
+        c = schedule.payload_class(q, op.tau0)
+        stable, ms = point_margins(op, schedule.gains_at(q, c), geometry, h, sensitivity=False)
+        for m, joint in zip(ms, (1, 2, 3), strict=True):
+            if not m.meets(pm, gm_db) or not stable:
+                failing[(c, joint)] = failing.get((c, joint), False) or m.pm < pm
+    return failing
+
+
+def _failures_job(args: tuple[GainSchedule, float, tuple[float, float, float], float, float, tuple[float, ...]]
+                  ) -> dict[tuple[int, int], bool]:
+    schedule, h, q, pm, gm_db, payloads = args
+    return failures(schedule, h, q, pm, gm_db, payloads)
 
 
 def repair(schedule: GainSchedule, h: float, configurations: Sequence[Sequence[float]], pm: float = 60.0,
            gm_db: float = 10.0, payloads: Sequence[float] = PAYLOADS, ki_step: float = 0.9, kp_step: float = 0.97,
-           max_rounds: int = 12) -> tuple[GainSchedule, int]:
+           max_rounds: int = 20, pool: Executor | None = None,
+           progress: Progress | None = None) -> tuple[GainSchedule, int]:
     """Lower the gains around every configuration where the interpolated schedule misses the targets.
 
     Each node meets them for the plants at the node, but between nodes the interpolated gains meet plants no node
     was tuned for (the inertia and the holdable payloads change with q), and the phase margin there can fall a few
-    degrees short.  At each configuration in turn, for each joint whose loop fails at some holdable payload, the
-    joint's ki (for a phase margin short; ki sets the PI zero's lag at the crossover) or kp (for a gain margin
-    short) is lowered by ``ki_step`` / ``kp_step`` at the nodes of its cell, until the configuration passes (at most
-    ``max_rounds`` times).  A node's own margins only gain from a lower ki; the analysis after the repair checks
-    nodes and fresh configurations.  Returns the schedule and the number of reductions made."""
-    geometry = shared().geometry
+    degrees short.  In rounds: every configuration still failing is checked (on ``pool``); for each (class, joint)
+    whose loop fails at some holdable payload there, the joint's ki (for a phase margin short; ki sets the PI
+    zero's lag at the crossover) or kp (for a gain margin short) is lowered by ``ki_step`` / ``kp_step`` at the
+    nodes of the configuration's cell in that class, once per node and round however many failing configurations
+    share it; until every configuration passes (at most ``max_rounds`` rounds).  A node's own margins only gain
+    from a lower ki; the analysis after the repair checks nodes and fresh configurations.  Returns the schedule
+    and the number of node gains lowered."""
+    left = [tuple(q) for q in configurations]
     made = 0
-    for q in configurations:
-        ops = node_points(q, payloads)
-        for _ in range(max_rounds):
-            gains = schedule.gains_at(q)
-            cell = [k for k, _w in schedule.weights(q)]
-            failing = {}
-            for op in ops:
-                stable, ms = point_margins(op, gains, geometry, h)
-                for m, joint in zip(ms, (1, 2, 3), strict=True):
-                    if not m.meets(pm, gm_db) or not stable:
-                        failing.setdefault(joint, m.pm < pm)
-            if not failing:
-                break
-            for joint, phase in failing.items():
-                schedule = _scaled(schedule, cell, joint, 1.0 if phase else kp_step, ki_step if phase else 1.0)
-                made += 1
+    if progress:  # the most work: every configuration in every round; what passes is given back (skip)
+        progress.stage(f"repair at {len(left)} in-between configurations", len(left) * max_rounds)
+    for rnd in range(1, max_rounds + 1):
+        if progress:
+            progress.check(f"round {rnd}", len(left))
+        jobs = [(schedule, h, q, pm, gm_db, tuple(payloads)) for q in left]
+        found = _run(pool, _failures_job, jobs, progress)
+        passed = len(left)
+        left = [q for q, f in zip(left, found, strict=True) if f]
+        if progress:
+            progress.skip((max_rounds - rnd) * (passed - len(left)))
+        if not left:
+            break
+        # (class, joint, node) -> a phase margin short somewhere (ki lowered) or only gain margins (kp lowered)
+        lower: dict[tuple[int, int, int], bool] = {}
+        for q, f in zip(jobs, found, strict=True):
+            if not f:
+                continue
+            for k, _w in schedule.weights(q[2]):
+                for (c, joint), phase in f.items():
+                    lower[(c, joint, k)] = lower.get((c, joint, k), False) or phase
+        schedule = _lowered(schedule, lower, kp_step, ki_step)
+        made += len(lower)
     return schedule, made
 
 
@@ -165,22 +298,48 @@ def random_configurations(schedule: GainSchedule, n: int, seed: int = 1) -> list
     return [(float(a), float(b), float(c)) for a, b, c in rng.uniform(lo, hi, size=(n, 3))]
 
 
-def analyse_schedule(schedule: GainSchedule, h: float, n_between: int = 100, payloads: Sequence[float] = PAYLOADS,
-                     seed: int = 1, nodes: bool = True) -> ScheduleAnalysis:
-    """Margins and coupled stability of the schedule frozen at every node x holdable payload (unless not
-    ``nodes``) and at ``n_between`` random configurations x holdable payload (module docstring)."""
+ConfigurationAnalysis = list[tuple[OperatingPoint, bool, list[Any], float]]
+"""Per holdable payload at one configuration: (point, coupled loop stable, the joints' margins, spectral radius)."""
+
+
+def analyse_configuration(schedule: GainSchedule, h: float, q: Sequence[float],
+                          payloads: Sequence[float]) -> ConfigurationAnalysis:
+    """The frozen schedule at q, every holdable payload of ``payloads`` and the heaviest one held there (up to the
+    largest of ``payloads``), each with the class its held effort picks."""
     geometry = shared().geometry
+    out = []
+    for op in node_points(q, (*payloads, heaviest_holdable(q, max(payloads)))):
+        gains = schedule.gains_held(q, op.tau0)
+        stable, ms = point_margins(op, gains, geometry, h)
+        out.append((op, stable, ms, spectral_radius(op, gains, geometry, h)))
+    return out
+
+
+def _analyse_job(args: tuple[GainSchedule, float, tuple[float, float, float], tuple[float, ...]]
+                 ) -> ConfigurationAnalysis:
+    return analyse_configuration(*args)
+
+
+def analyse_schedule(schedule: GainSchedule, h: float, n_between: int = 100,
+                     payloads: Sequence[float] = ANALYSIS_PAYLOADS, seed: int = 1, nodes: bool = True,
+                     pool: Executor | None = None, progress: Progress | None = None) -> ScheduleAnalysis:
+    """Margins and coupled stability of the schedule frozen at every node x holdable payload (unless not
+    ``nodes``) and at ``n_between`` random configurations x holdable payload (module docstring); the
+    configurations run on ``pool``, one progress point per configuration."""
     out = ScheduleAnalysis(h)
     for where, configurations in (("nodes", schedule.nodes() if nodes else []),
                                   ("between", random_configurations(schedule, n_between, seed))):
+        if not configurations:
+            continue
+        if progress:
+            progress.stage(f"margins at the {len(configurations)} {'node' if where == 'nodes' else 'in-between'} "
+                           "configurations", len(configurations))
         worst = getattr(out, where)
-        for q in configurations:
-            gains = schedule.gains_at(q)
-            for op in node_points(q, payloads):
-                stable, ms = point_margins(op, gains, geometry, h)
+        jobs = [(schedule, h, tuple(q), tuple(payloads)) for q in configurations]
+        for result in _run(pool, _analyse_job, jobs, progress):
+            for op, stable, ms, rho in result:
                 for w, m in zip(worst, ms, strict=True):
                     w.add(m, op)
-                rho = spectral_radius(op, gains, geometry, h)
                 if rho > out.worst_radius:
                     out.worst_radius, out.worst_radius_at = rho, op
                 if not stable:
@@ -205,6 +364,12 @@ def schedule_toml(schedule: GainSchedule, comment: str = "") -> str:
     ]
     for j, ax in enumerate(schedule.axes, start=1):
         lines.append(f"q{j} = [{', '.join(_fmt(v) for v in ax)}]")
+    if schedule.payload:
+        lines.append(f"payload = [{', '.join(_fmt(v) for v in schedule.payload)}]")
+        lines.append(f"settle = {_fmt(schedule.settle)}")
+        lines.append("held = [")
+        lines += [f"  [{', '.join(_fmt(v) for v in row)}]," for row in schedule.held]
+        lines.append("]")
     for name in ("kp", "ki", "kd"):
         lines.append(f"{name} = [")
         lines += [f"  [{', '.join(_fmt(v) for v in t)}]," for t in getattr(schedule, name)]
@@ -245,12 +410,34 @@ def schedule_markdown(a: ScheduleAnalysis, title: str, pm: float = 60.0, gm_db: 
     return "\n".join(lines) + "\n"
 
 
-def margins_command(args: argparse.Namespace, schedule: GainSchedule, label: str) -> int:
-    """``wallmo margins FILE`` for a schedule: :func:`analyse_schedule`, the report written to ``args.out``."""
+def _class_note(schedule: GainSchedule) -> str:
+    if not schedule.payload:
+        return "gains on q alone"
+    return (f"{schedule.classes} payload classes (boundaries {list(schedule.payload)} kg of the payload estimated "
+            "from the held effort)")
+
+
+def margins_command(args: argparse.Namespace, schedule: GainSchedule, label: str,
+                    progress: Progress | None = None, pool: Executor | None = None) -> int:
+    """``wallmo margins FILE`` for a schedule: :func:`analyse_schedule` (every payload of
+    :data:`ANALYSIS_PAYLOADS`, or the grid's with ``--grid`` other than full), the report written to
+    ``args.out``; progress on ``progress`` (a new one on stderr unless ``--quiet``), the configurations on ``pool``
+    (or ``--workers`` new processes)."""
     from .cli import grid
 
-    a = analyse_schedule(schedule, args.step, args.between, grid(args.grid).payloads)
-    text = schedule_markdown(a, f"Margins of the schedule {label}", args.pm, args.gm)
+    own = progress is None
+    if progress is None:
+        progress = Progress("margins", 2, None if args.quiet else sys.stderr)
+    payloads = ANALYSIS_PAYLOADS if args.grid == "full" else grid(args.grid).payloads
+    workers = args.workers or default_workers()
+    if pool is None and workers > 1:
+        with worker_pool(workers) as p:
+            a = analyse_schedule(schedule, args.step, args.between, payloads, pool=p, progress=progress)
+    else:
+        a = analyse_schedule(schedule, args.step, args.between, payloads, pool=pool, progress=progress)
+    if own:
+        progress.close()
+    text = schedule_markdown(a, f"Margins of the schedule {label} ({_class_note(schedule)})", args.pm, args.gm)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "margins.md"
@@ -262,31 +449,48 @@ def margins_command(args: argparse.Namespace, schedule: GainSchedule, label: str
 
 
 def tune_command(args: argparse.Namespace) -> int:
-    """``wallmo tune --schedule``: every node of :data:`SCHEDULE_GRID` tuned over its holdable payloads, the gains
-    lowered where the interpolation misses the targets (:func:`repair` at ``args.between`` random configurations
-    per seed of :data:`REPAIR_SEEDS`), the schedule written to ``args.out`` and analysed (:func:`margins_command`'s
-    report in ``args.report``)."""
+    """``wallmo tune --schedule``: every node of :data:`SCHEDULE_GRID` tuned per payload class of
+    ``args.classes`` (none: over its holdable payloads), the gains lowered where the interpolation misses the
+    targets (:func:`repair` at the nodes and :data:`REPAIR_PER_SEED` random configurations per seed of
+    :data:`REPAIR_SEEDS`), the schedule written to ``args.out`` and analysed (:func:`margins_command`'s report in
+    ``args.report``, with the schedule as tuned before the repair, ``unrepaired.toml``).  Progress on stderr,
+    stage by stage; every stage runs on one pool of ``--workers`` processes."""
     from .cli import grid
 
-    payloads = grid(args.grid).payloads
-    workers = args.workers or os.cpu_count() or 1
-    schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=payloads, workers=workers)
-    failed = [r for r in results if not r.verified]
-    between = [q for seed in REPAIR_SEEDS for q in random_configurations(schedule, args.between, seed)]
-    schedule, made = repair(schedule, args.step, between, args.pm + REPAIR_ROOM[0], args.gm + REPAIR_ROOM[1],
-                            payloads)
-    comment = (
-        f"Gain schedule on q tuned by `wallmo tune --step {args.step:g} --schedule`: each of the {len(results)} "
-        f"nodes for PM >= {args.pm:g} deg,\nGM >= {args.gm:g} dB over the payloads it can hold of {list(payloads)} "
-        f"kg; {len(results) - len(failed)} of {len(results)} nodes verified;\nthen {made} reductions around "
-        f"{len(between)} random in-between configurations (seeds {REPAIR_SEEDS}, targets raised by {REPAIR_ROOM});"
-        f"\ngains looked up every {schedule.every} steps (docs/tuning.md)"
-    )
-    path = write_schedule(args.out, schedule, comment)
-    print(f"wrote {path} ({len(results) - len(failed)} of {len(results)} nodes verified)")
-    try:
-        args.out = args.report
-        code = margins_command(args, schedule, path.name)
-    except KeyboardInterrupt:
-        raise Interrupted([path]) from None
+    bounds = CLASS_BOUNDS if args.classes is None else tuple(args.classes)
+    payloads = ANALYSIS_PAYLOADS if bounds and args.grid == "full" else grid(args.grid).payloads
+    progress = Progress("tune", 4, None if args.quiet else sys.stderr)
+    workers = args.workers or default_workers()
+    with worker_pool(workers) if workers > 1 else nullcontext() as pool:
+        schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=grid(args.grid).payloads,
+                                          bounds=bounds, pool=pool, progress=progress)
+        report = Path(args.report)
+        report.mkdir(parents=True, exist_ok=True)
+        write_schedule(report / "unrepaired.toml", schedule, "the schedule as tuned, before the repair")
+        tuned = [r for r in results if r is not None]
+        failed = [r for r in tuned if not r.verified]
+        between = [*schedule.nodes(),
+                   *(q for seed in REPAIR_SEEDS for q in random_configurations(schedule, REPAIR_PER_SEED, seed))]
+        schedule, made = repair(schedule, args.step, between, args.pm + REPAIR_ROOM[0], args.gm + REPAIR_ROOM[1],
+                                payloads, pool=pool, progress=progress)
+        classes = (f" in {schedule.classes} payload classes (boundaries {list(bounds)} kg, each tuned "
+                   f"{CLASS_ROOM:g} kg beyond)") if bounds else ""
+        comment = (
+            f"Gain schedule tuned by `wallmo tune --step {args.step:g} --schedule`: {schedule.n_nodes} nodes"
+            f"{classes} for PM >= {args.pm:g} deg,\nGM >= {args.gm:g} dB over the payloads they can hold; "
+            f"{len(tuned) - len(failed)} of {len(tuned)} node tunings verified"
+            f"{f' ({len(results) - len(tuned)} nodes hold no payload of their class)' if bounds else ''};\nthen "
+            f"{made} reductions around the nodes and {len(between) - schedule.n_nodes} random in-between "
+            f"configurations (seeds {REPAIR_SEEDS}, "
+            f"targets raised by {REPAIR_ROOM});\ngains looked up every {schedule.every} steps (docs/tuning.md)"
+        )
+        path = write_schedule(args.out, schedule, comment)
+        try:
+            args.out = args.report
+            code = margins_command(args, schedule, path.name, progress, pool)
+        except KeyboardInterrupt:
+            raise Interrupted([path]) from None
+    progress.close()
+    print(f"wrote {path} ({len(tuned) - len(failed)} of {len(tuned)} node tunings verified)")
     return 0 if code == 0 and not failed else 3
+

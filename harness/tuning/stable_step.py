@@ -100,7 +100,7 @@ class StepLimits:
             return StepLimit(*grid_step_limit(gains, points, geometry, P))
         best, at = math.inf, None
         for op in points:
-            h = largest_stable_step(op, gains.gains_at(op.q), geometry, P)
+            h = largest_stable_step(op, _at(gains, op), geometry, P)
             if h < best:
                 best, at = h, op
         return StepLimit(best, at)
@@ -126,5 +126,6 @@ class StepLimits:
 
 
 def _at(gains: PIDGains | GainSchedule, op: OperatingPoint) -> PIDGains:
-    """The gains the controller runs at an operating point: a schedule's, frozen there."""
-    return gains if isinstance(gains, PIDGains) else gains.gains_at(op.q)
+    """The gains the controller runs at an operating point: a schedule's, frozen there (its payload class the one
+    the effort held there gives)."""
+    return gains if isinstance(gains, PIDGains) else gains.gains_held(op.q, op.tau0)
