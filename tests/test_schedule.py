@@ -248,24 +248,31 @@ def test_shipped_schedule_covers_the_grid() -> None:
     assert all(t == (0.0, 0.0, 0.0) for t in s.kd)
 
 
-SCHEDULED_DEVIATION_MM = {"lift_1ms": 0.45, "move_1ms": 2.2, "slide_1ms": 7.8}
-"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.42, 2.14 and 7.56,
-docs/tuning.md) with a little room.  Only Lift is within 1.5 mm: Move and Slide need the payload (joint 3's inertia
-is almost all payload), which a schedule on q alone cannot know."""
+SCHEDULED_DEVIATION_MM = {"lift_1ms": 0.26, "move_1ms": 0.45, "slide_1ms": 1.2}
+"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.229, 0.408 and 1.119,
+docs/tuning.md) with a little room; all within 1.5 mm (the schedule on q alone gave 0.42, 2.14 and 7.56: Move and
+Slide need the payload class, which the held effort gives)."""
 
 
 @pytest.mark.parametrize("name", list(SCHEDULED_DEVIATION_MM))
 def test_scheduled_scenarios_at_1ms(name: str) -> None:
-    """lift_1ms, move_1ms and slide_1ms run the schedule at 1 ms: the path parameter at its target, joint 1 at rest,
-    the deviation the documented figure (Lift passes its verdict; Move and Slide do not, docs/tuning.md)."""
+    """lift_1ms, move_1ms and slide_1ms run the schedule at 1 ms: the controller in the class of the 80 kg panel
+    (75-90 kg, from the effort it holds), the path parameter at its target, joint 1 at rest, the deviation the
+    documented figure, the verdict a pass."""
     from harness.master import run_scenario
 
     sc = Scenario.load(shipped(name))
     assert sc.step == 1e-3 and isinstance(sc.pid, GainSchedule) and sc.gains_file == SCHEDULED
+    assert isinstance(sc.pid, GainSchedule)
+    q0 = sc.start_joints()
+    assert sc.pid.payload_class(q0, _trim(q0, 80.0)) == 5  # [75, 90) kg
     rec = run_scenario(sc)
     assert rec["s"][-1] == pytest.approx(sc.s_target[0], abs=1e-4)  # type: ignore[index]
     assert np.abs(rec["qd1"][-50:]).max() < 0.01
     assert 1e3 * rec.deviation.max() < SCHEDULED_DEVIATION_MM[name]
+    from harness.verdict import judge
+
+    assert judge(rec, sc).passed
 
 
 def test_shipped_schedule_margins_near_the_scenarios() -> None:

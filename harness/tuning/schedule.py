@@ -58,10 +58,12 @@ boundaries."""
 REPAIR_SEEDS = (11, 12, 13, 14, 15, 16, 17)
 """Seeds of the random in-between configurations :func:`repair` runs on after tuning (the analysis uses seed 1,
 configurations the repair has not seen)."""
-REPAIR_ROOM = (1.0, 0.2)
-"""What :func:`repair` aims above the targets (deg of PM, dB of GM): the configurations it has not seen lie between
-those it has; with no room the q-schedule missed by up to 0.06 deg / 0.04 dB there, and with 0.5 deg / 0.1 dB the
-schedule with payload classes by up to 0.7 deg (docs/tuning.md)."""
+TUNE_ROOM = (1.0, 0.2)
+"""What the node tuning of ``wallmo tune --schedule`` aims above the targets (deg of PM, dB of GM), so that the
+interpolated gains between the nodes keep some: tuned to the plain targets (and repaired 0.5 deg / 0.1 dB above
+them), the schedule with payload classes missed them by up to 0.7 deg at fresh in-between configurations.  The
+repair then aims at the plain targets: with the room as well, nearly every configuration fails it (1051 of 1525
+after a round) and it takes many rounds (docs/tuning.md)."""
 REPAIR_PER_SEED = 200
 """Random in-between configurations per seed of :data:`REPAIR_SEEDS` that :func:`repair` checks, besides the nodes
 (where a kp lowered for a gain margin costs phase margin)."""
@@ -210,10 +212,11 @@ def _lowered(schedule: GainSchedule, lower: dict[tuple[int, int, int], bool], kp
 def failures(schedule: GainSchedule, h: float, q: Sequence[float], pm: float, gm_db: float,
              payloads: Sequence[float]) -> dict[tuple[int, int], bool]:
     """Where the frozen schedule misses the targets at configuration q: {(class, joint): phase margin short} over
-    the holdable ``payloads``, each with the class the effort held there picks."""
+    the holdable ``payloads`` and the heaviest one held there (as :func:`analyse_configuration`), each with the
+    class the effort held there picks."""
     geometry = shared().geometry
     failing: dict[tuple[int, int], bool] = {}
-    for op in node_points(q, payloads):
+    for op in node_points(q, (*payloads, heaviest_holdable(q, max(payloads)))):
         c = schedule.payload_class(q, op.tau0)
         stable, ms = point_margins(op, schedule.gains_at(q, c), geometry, h, sensitivity=False)
         for m, joint in zip(ms, (1, 2, 3), strict=True):
@@ -462,7 +465,8 @@ def tune_command(args: argparse.Namespace) -> int:
     progress = Progress("tune", 4, None if args.quiet else sys.stderr)
     workers = args.workers or default_workers()
     with worker_pool(workers) if workers > 1 else nullcontext() as pool:
-        schedule, results = tune_schedule(args.step, pm=args.pm, gm_db=args.gm, payloads=grid(args.grid).payloads,
+        pm, gm_db = args.pm + TUNE_ROOM[0], args.gm + TUNE_ROOM[1]
+        schedule, results = tune_schedule(args.step, pm=pm, gm_db=gm_db, payloads=grid(args.grid).payloads,
                                           bounds=bounds, pool=pool, progress=progress)
         report = Path(args.report)
         report.mkdir(parents=True, exist_ok=True)
@@ -471,18 +475,19 @@ def tune_command(args: argparse.Namespace) -> int:
         failed = [r for r in tuned if not r.verified]
         between = [*schedule.nodes(),
                    *(q for seed in REPAIR_SEEDS for q in random_configurations(schedule, REPAIR_PER_SEED, seed))]
-        schedule, made = repair(schedule, args.step, between, args.pm + REPAIR_ROOM[0], args.gm + REPAIR_ROOM[1],
-                                payloads, pool=pool, progress=progress)
+        schedule, made = repair(schedule, args.step, between, args.pm, args.gm, payloads, pool=pool,
+                                progress=progress)
         classes = (f" in {schedule.classes} payload classes (boundaries {list(bounds)} kg, each tuned "
                    f"{CLASS_ROOM:g} kg beyond)") if bounds else ""
         comment = (
             f"Gain schedule tuned by `wallmo tune --step {args.step:g} --schedule`: {schedule.n_nodes} nodes"
-            f"{classes} for PM >= {args.pm:g} deg,\nGM >= {args.gm:g} dB over the payloads they can hold; "
+            f"{classes} for PM >= {pm:g} deg,\nGM >= {gm_db:g} dB (the targets {args.pm:g} deg, {args.gm:g} dB and "
+            f"room) over the payloads they can hold; "
             f"{len(tuned) - len(failed)} of {len(tuned)} node tunings verified"
             f"{f' ({len(results) - len(tuned)} nodes hold no payload of their class)' if bounds else ''};\nthen "
             f"{made} reductions around the nodes and {len(between) - schedule.n_nodes} random in-between "
-            f"configurations (seeds {REPAIR_SEEDS}, "
-            f"targets raised by {REPAIR_ROOM});\ngains looked up every {schedule.every} steps (docs/tuning.md)"
+            f"configurations (seeds {REPAIR_SEEDS}, at the targets);\ngains looked up every {schedule.every} steps "
+            "(docs/tuning.md)"
         )
         path = write_schedule(args.out, schedule, comment)
         try:
