@@ -346,7 +346,7 @@ def _(lib):
 @case("absurd parameter: q_start outside [q_min, q_max]", "q_start[2] = 1.3 is outside [q_min[2], q_max[2]]")
 def _(lib):
     i = Instance(lib)
-    i.fmi3SetFloat64(vrs(lib.vr["q_start"]), 1, floats(0.6, 1.3, 0.97), 3)
+    i.fmi3SetFloat64(*lib.refs("q_start"), floats(0.6, 1.3, 0.97), 3)
     return _err(i, i.fmi3EnterInitializationMode(False, 0.0, 0.0, False, 0.0))
 
 
@@ -450,23 +450,23 @@ def _(lib):
 @case("an output that overflows (joints at 1e200 rad/s)", "fmi3GetFloat64: qdd[1] = ")
 def _(lib):
     i = _flung(lib)
-    return _err(i, i.fmi3GetFloat64(vrs(lib.vr["qdd"]), 1, (c_double * 3)(), 3))
+    return _err(i, i.fmi3GetFloat64(*lib.refs("qdd"), (c_double * 3)(), 3))
 
 
 @case("directional derivative that overflows (seed 1e308)", "fmi3GetDirectionalDerivative: qdd[1] = ")
 def _(lib):
     i = me(lib)
     out = (c_double * 3)()
-    return _err(i, i.fmi3GetDirectionalDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["qd"]), 1,
-                                                  floats(0.0, 1e308, 0.0), 3, out, 3))
+    return _err(i, i.fmi3GetDirectionalDerivative(*lib.refs("qdd"), *lib.refs("qd"), floats(0.0, 1e308, 0.0), 3,
+                                                  out, 3))
 
 
 @case("adjoint derivative that overflows (seeds 1e308)", "fmi3GetAdjointDerivative: q[1] = ")
 def _(lib):
     i = me(lib)
     out = (c_double * 3)()
-    return _err(i, i.fmi3GetAdjointDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["q"]), 1,
-                                              floats(1e308, 1e308, 1e308), 3, out, 3))
+    return _err(i, i.fmi3GetAdjointDerivative(*lib.refs("qdd"), *lib.refs("q"), floats(1e308, 1e308, 1e308), 3,
+                                              out, 3))
 
 
 # ---------------------------------------------------------------- FMU state bytes
@@ -603,20 +603,21 @@ def test_warning_resource_path_leaves_instance_usable(lib: Library) -> None:
     lib.dll.fmi3FreeInstance(c)
 
 
+@pytest.mark.parametrize("lib", VARIANTS, indirect=True)
 def test_derivatives_of_more_values_than_the_fmu_has(lib: Library) -> None:
     """Knowns and unknowns may repeat, as many as the importer likes (FMI 2.0 takes any number too): 100 repeats
     of tau_cmd (300 values) give 100 times the derivative of one, seeds added up."""
     i = me(lib)
     n = 100
+    (qdd, k), (tau, _) = lib.refs("qdd"), lib.refs("tau_cmd")
     one = (c_double * 3)()
-    assert i.fmi3GetDirectionalDerivative(vrs(lib.vr["qdd"]), 1, vrs(lib.vr["tau_cmd"]), 1,
-                                          floats(0.01, -0.02, 0.03), 3, one, 3) == OK
+    assert i.fmi3GetDirectionalDerivative(qdd, k, tau, k, floats(0.01, -0.02, 0.03), 3, one, 3) == OK
     many = (c_double * (3 * n))()
-    assert i.fmi3GetDirectionalDerivative(vrs(*[lib.vr["qdd"]] * n), n, vrs(*[lib.vr["tau_cmd"]] * n), n,
+    assert i.fmi3GetDirectionalDerivative(vrs(*list(qdd) * n), k * n, vrs(*list(tau) * n), k * n,
                                           floats(*[0.01, -0.02, 0.03] * n), 3 * n, many, 3 * n) == OK, i.errors
     assert list(many) == pytest.approx([n * v for v in one] * n, rel=1e-12)
     adjoint = (c_double * (3 * n))()
-    assert i.fmi3GetAdjointDerivative(vrs(*[lib.vr["qdd"]] * n), n, vrs(*[lib.vr["tau_cmd"]] * n), n,
+    assert i.fmi3GetAdjointDerivative(vrs(*list(qdd) * n), k * n, vrs(*list(tau) * n), k * n,
                                       floats(*[1.0, 0.0, 0.0] * n), 3 * n, adjoint, 3 * n) == OK, i.errors
     assert all(math.isfinite(v) for v in adjoint)
     i.free()
