@@ -13,7 +13,8 @@ the fast code does it, so that the floats agree exactly):
    :func:`dbeta_ds`);
 4. :func:`operational_space`: qd_ref = J(q)^-1 (xd_ref + P (x_ref - x)) (Fig. 7; :func:`solve_jacobian`);
 5. :class:`PlainPIDs`: tau_cmd from e = qd_ref - qd (Table 5; the derivative through its filter, the
-   anti-windup), their gains looked up at q first for a gain schedule (:func:`scheduled_constants`, bumpless);
+   anti-windup), their gains looked up at q first for a gain schedule (:func:`scheduled_constants`, bumpless),
+   in the payload class the integrators' held efforts give (:class:`PayloadClass`);
 6. :func:`actuate`: tau_cmd set, doStep from t_k over h (the FMU holds tau_cmd over the step).
 
 At a mode switch a new primitive starts from the tool pose the arm has then (:func:`harness.primitives`'s
@@ -38,9 +39,10 @@ from .joystick import MODES
 from .kinematics import Geometry
 from .plant import Plant
 from .primitives import make_primitive
-from .schedule import GainSchedule
+from .schedule import REST_SPEED, GainSchedule
 
 __all__ = [
+    "PayloadClass",
     "PlainPIDs",
     "SpecRun",
     "actuate",
@@ -167,21 +169,43 @@ class PlainPIDs:
         return (u[0], u[1], u[2])
 
 
-def scheduled_constants(schedule: GainSchedule, h: float, a: float, q: Triple) -> tuple[list[float], ...]:
-    """(b, kp, ki h) of a gain schedule at q: each node's constants (b = kd (1 - a) / h) weighted by the
-    multilinear interpolation at q (q clamped to the grid), summed over the nodes in the schedule's order."""
+def scheduled_constants(schedule: GainSchedule, h: float, a: float, q: Triple,
+                        payload_class: int = 0) -> tuple[list[float], ...]:  # fmt: skip
+    """(b, kp, ki h) of a gain schedule at q in a payload class: each node's constants (b = kd (1 - a) / h)
+    weighted by the multilinear interpolation at q (q clamped to the grid), summed over the nodes in the schedule's
+    order."""
     b, kp, ki_h = [0.0] * 3, [0.0] * 3, [0.0] * 3
+    off = payload_class * schedule.n_nodes
     for k, w in schedule.weights(q):
         for i in range(3):
-            b[i] += w * (schedule.kd[k][i] / h * (1.0 - a))
-            kp[i] += w * schedule.kp[k][i]
-            ki_h[i] += w * (schedule.ki[k][i] * h)
+            b[i] += w * (schedule.kd[off + k][i] / h * (1.0 - a))
+            kp[i] += w * schedule.kp[off + k][i]
+            ki_h[i] += w * (schedule.ki[off + k][i] * h)
     return b, kp, ki_h
 
 
-def retune(pids: PlainPIDs, schedule: GainSchedule, q: Triple, e: Triple) -> None:
+@dataclass
+class PayloadClass:
+    """The payload class a schedule's controller runs in: taken from the efforts its integrators hold at the
+    start, and again after ``schedule.settle`` s at rest (every joint slower than REST_SPEED at each lookup)."""
+
+    schedule: GainSchedule
+    h: float
+    current: int
+    at_rest: int = 0
+
+    def update(self, q: Triple, qd: Triple, integral: Sequence[float]) -> None:
+        """At a lookup: count it if the arm is at rest, and after settle s of rest take the class again."""
+        settle = math.ceil(self.schedule.settle / (self.h * self.schedule.every))
+        self.at_rest = self.at_rest + 1 if all(abs(v) < REST_SPEED for v in qd) else 0
+        if self.at_rest >= max(1, settle):
+            self.at_rest = 0
+            self.current = self.schedule.payload_class(q, (integral[0], integral[1]))
+
+
+def retune(pids: PlainPIDs, schedule: GainSchedule, q: Triple, e: Triple, payload_class: int = 0) -> None:
     """A schedule's gains at q, bumpless: I += (kp_old - kp_new) e, so the command is the same with either."""
-    b, kp, ki_h = scheduled_constants(schedule, pids.h, pids.a, q)
+    b, kp, ki_h = scheduled_constants(schedule, pids.h, pids.a, q, payload_class)
     for i in range(3):
         pids.integral[i] += (pids.kp[i] - kp[i]) * e[i]
     pids.b, pids.kp, pids.ki_h = b, kp, ki_h
@@ -226,8 +250,10 @@ def simulate(plant: Plant, rule: str, s_bar: dict[str, float], path_ranges: Sequ
     bounds = (actuator_bound(plant, "tau_min"), actuator_bound(plant, "tau_max"))
     out = measure(plant)
     schedule = gains if isinstance(gains, GainSchedule) else None
-    pids = PlainPIDs(schedule.gains_at(joints(out, "q")) if schedule else gains, h, list(joints(out, "tau_hold")),
-                     *bounds)  # fmt: skip
+    held = joints(out, "tau_hold")
+    payload = PayloadClass(schedule, h, schedule.payload_class(joints(out, "q"), held)) if schedule else None
+    pids = PlainPIDs(schedule.gains_at(joints(out, "q"), payload.current) if schedule and payload else gains, h,
+                     list(held), *bounds)  # fmt: skip
     rows: list[dict[str, float]] = []
     segments: list[tuple[str, int, int]] = []
     t = t0 = plant.time
@@ -244,8 +270,10 @@ def simulate(plant: Plant, rule: str, s_bar: dict[str, float], path_ranges: Sequ
         x_ref, xd_ref = path_reference(MODES[mode], xe0, dims.delta_y, s, sd)
         qd_ref = operational_space(dims, q, pose, x_ref, xd_ref, P)
         e = (qd_ref[0] - qd[0], qd_ref[1] - qd[1], qd_ref[2] - qd[2])
-        if schedule is not None and k % schedule.every == 0:
-            retune(pids, schedule, q, e)
+        if schedule is not None and payload is not None and k % schedule.every == 0:
+            if schedule.payload:
+                payload.update(q, qd, pids.integral)
+            retune(pids, schedule, q, e, payload.current)
         u = pids.update(e, qd)
         actuate(plant, t, h, u)
         t += h
