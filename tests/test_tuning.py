@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import io
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import control
@@ -297,6 +298,49 @@ def test_joint_loops_match_state_space(h: float | None) -> None:
                 for name in ("pm", "gm", "gm_low", "dm", "ms", "wgc", "wpc"):
                     x, y = getattr(ma, name), getattr(mb, name)
                     assert x == pytest.approx(y, rel=rtol, abs=1e-300) or (math.isnan(x) and math.isnan(y)), name
+
+
+def test_verdict_is_the_margins_verdict() -> None:
+    """JointLoops.meets (the verdict from the grid, solved only where the grid cannot decide) says what the margins
+    say (Margins.meets), on real joint loops (random configurations at 0, 60 and 120 kg) at 5e-5, 1e-3 and 2e-3 s
+    with gains scattered over 0.5-2 x kp and 0.3-3 x ki of a tuned set, and the same with joint 2's PI scaled to
+    1e-4 dB inside its gain margin (L_2 is linear in it): L_2 passes just by -1 and the other loops, which close
+    it, have a sharp peak there, where the phase turns fast and two ends of a bracket can have equal phase margins
+    with almost none between them; targets at, just above and just below each loop's own margins, where only the
+    exact root decides."""
+    geometry = shared().geometry
+    base = _shipped_1ms()
+    rng = np.random.default_rng(3)
+    lo, hi = np.array(geometry.q_min) + 0.05, np.array(geometry.q_max) - 0.05
+    points = [op for q in rng.uniform(lo, hi, size=(12, 3)) for m in (0.0, 60.0, 120.0)
+              if (op := linearise(tuple(q), payload=m)).holdable]
+    # A loop found by such a scatter where the phase margin of joint 2 (0.25 deg) and of joint 3 (0.40 deg: joint
+    # 2's near-instability is a sharp peak in L_3) lie between two bracket ends of ~5 deg.
+    sharp = (linearise((0.4849495033155925, 0.7337320930731737, 0.1049408221325351), payload=60.0),
+             PIDGains(kp=(9744.04, 52613.75, 1171.52), ki=(8105445.7, 3634573.9, 76988.3), kd=(0.0, 0.0, 0.0),
+                      derivative_filter=150.0))
+    checked = 0
+    for h in (5e-5, 1e-3, 2e-3):
+        for op in (*points, sharp[0]):
+            plant = PlantResponse.of(op, h, geometry, PAPER_P)
+            g = PIDGains(kp=tuple(k * rng.uniform(0.5, 2.0) for k in base.kp),
+                         ki=tuple(k * rng.uniform(0.3, 3.0) for k in base.ki), kd=(0.0, 0.0, 0.0))
+            gm_2 = JointLoops(plant, g, h).margins(2, sensitivity=False).gm
+            edge = 1.0 if math.isinf(gm_2) else gm_2 * 10.0 ** (-1e-4 / 20.0)
+            cases = [g, replace(g, kp=(g.kp[0], g.kp[1] * edge, g.kp[2]), ki=(g.ki[0], g.ki[1] * edge, g.ki[2]))]
+            for gains in [*cases, *([sharp[1]] if op is sharp[0] else [])]:
+                loops = JointLoops(plant, gains, h)
+                for j in (1, 2, 3):
+                    m = loops.margins(j, sensitivity=False)
+                    low = -20.0 * math.log10(m.gm_low) if m.gm_low > 0.0 else 5.0
+                    for pm in (m.pm, m.pm - 1e-9, m.pm + 1e-9, 60.0, m.pm + 0.05, m.pm - 0.05):
+                        for gm in (m.gm_db, m.gm_db - 1e-9, m.gm_db + 1e-9, 10.0, low):
+                            if not (math.isfinite(pm) and math.isfinite(gm)):
+                                continue
+                            want = (m.pm >= pm, m.gm_db >= gm and m.gm_low <= 10.0 ** (-gm / 20.0))
+                            assert loops.meets(j, pm, gm) == want, (h, op.q, op.payload, j, pm, gm, m)
+                            checked += 1
+    assert checked > 1000
 
 
 def test_python_control_builds_the_same_loop() -> None:

@@ -38,6 +38,7 @@ __all__ = [
     "grid_step_limit",
     "meets_targets",
     "point_margins",
+    "point_verdicts",
 ]
 
 PAYLOADS = (0.0, 20.0, 40.0, 65.0, 90.0, 110.0, 130.0)
@@ -150,11 +151,22 @@ def point_margins(
 def meets_targets(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float | None, joint: int,
                   pm: float, gm_db: float, others: str = "loops", P: Sequence[float] = PAPER_P) -> bool:
     """True if joint ``joint``'s loop meets PM >= ``pm`` deg and GM >= ``gm_db`` dB (:meth:`Margins.meets`) with
-    the coupled loop stable: :func:`point_margins`' verdict, the eigenvalues only computed if the margins pass."""
+    the coupled loop stable: :func:`point_margins`' verdict (from :meth:`JointLoops.meets`), the eigenvalues only
+    computed if the margins pass."""
     loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
-    if not loops.margins(joint, sensitivity=False).meets(pm, gm_db):
+    if not all(loops.meets(joint, pm, gm_db)):
         return False
     return is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
+
+
+def point_verdicts(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: float | None, pm: float,
+                   gm_db: float, others: str = "loops", P: Sequence[float] = PAPER_P
+                   ) -> tuple[bool, list[tuple[bool, bool]]]:
+    """(coupled loop stable, per joint (phase margin met, gain margins met)) at one operating point: the verdicts
+    of :func:`point_margins` without the figures (:meth:`JointLoops.meets`)."""
+    stable = is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)
+    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
+    return stable, [loops.meets(j, pm, gm_db) for j in (1, 2, 3)]
 
 
 PointAnalysis = tuple[list[Margins] | None, bool, list[Margins], float]

@@ -116,14 +116,21 @@ class Linearizer:
     def _instance(self, parameters: Mapping[str, float]) -> FMU2Model:
         if self._fmu is not None and self._params == dict(parameters):
             return self._fmu
-        self.close_instance()
-        fmu = FMU2Model(
-            guid=self.md.guid,
-            unzipDirectory=self._dir,
-            modelIdentifier=self.md.modelExchange.modelIdentifier,
-            instanceName="wallmo_lin",
-        )
-        fmu.instantiate(callbacks=self._callbacks)
+        if self._fmu is not None:
+            # New parameters: fmi2Reset puts the instance back to its state after instantiation (every variable
+            # at its default), a tenth of the cost of a new instance, which loads the library again (the schedule's
+            # analysis linearises every configuration at 28 payloads).
+            fmu = self._fmu
+            self._fmu = None
+            fmu.reset()
+        else:
+            fmu = FMU2Model(
+                guid=self.md.guid,
+                unzipDirectory=self._dir,
+                modelIdentifier=self.md.modelExchange.modelIdentifier,
+                instanceName="wallmo_lin",
+            )
+            fmu.instantiate(callbacks=self._callbacks)
         fmu.setupExperiment(startTime=0.0)
         for name, value in parameters.items():
             fmu.setReal([self._vr[name]], [float(value)])

@@ -49,7 +49,7 @@ import numpy as np
 from ..controllers import PAPER_P, PIDGains, filter_coefficients
 from ..kinematics import Geometry, jacobian
 from .linearise import OperatingPoint, shared
-from .margins import FreqResp, Margins, default_grid, margins, ss_freqresp
+from .margins import FreqResp, Margins, default_grid, margins, meets, ss_freqresp
 
 __all__ = [
     "MODAL_COND",
@@ -255,8 +255,19 @@ def _point_outer_gain(op: OperatingPoint, geometry: Geometry, P: Sequence[float]
 
 def frequency_variable(w: np.ndarray, h: float | None) -> np.ndarray:
     """The variable the loops are written in at the frequencies w (rad/s): s = jw (h None), or z - 1 =
-    expm1(jwh) at step h, accurate where z is close to 1 (the low frequencies, where exp(jwh) - 1 would cancel)."""
+    expm1(jwh) at step h, accurate where z is close to 1 (the low frequencies, where exp(jwh) - 1 would cancel);
+    on the margins' grid (:func:`frequency_grid`, by identity) computed once per step."""
+    if w is frequency_grid(h):
+        return _grid_variable(h)
     return 1j * w if h is None else np.expm1(1j * w * h)
+
+
+@lru_cache(maxsize=16)
+def _grid_variable(h: float | None) -> np.ndarray:
+    w = frequency_grid(h)
+    x = 1j * w if h is None else np.expm1(1j * w * h)
+    x.flags.writeable = False
+    return x
 
 
 class PlantResponse:
@@ -297,6 +308,7 @@ class PlantResponse:
         else:
             Ap, Bp, _ = plant_matrices(op, h)
             self._A, self._B = np.asarray(Ap, dtype=complex), np.asarray(Bp, dtype=complex)
+        self._on_grid: tuple[np.ndarray, np.ndarray] | None = None
 
     @staticmethod
     def of(op: OperatingPoint, h: float | None, geometry: Geometry, P: Sequence[float] | None) -> PlantResponse:
@@ -318,8 +330,21 @@ class PlantResponse:
         return X[:3], X[3:]
 
     def __call__(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(W, V) at the frequencies w (rad/s), each of shape (len(w), 3, 3): [k, i, j] is torque j -> output i."""
-        x = frequency_variable(np.atleast_1d(np.asarray(w, dtype=float)), self.dt)
+        """(W, V) at the frequencies w (rad/s), each of shape (len(w), 3, 3): [k, i, j] is torque j -> output i;
+        on the margins' grid (:func:`frequency_grid`, by identity) computed once: the tuner evaluates every
+        candidate's loops there."""
+        if w is frequency_grid(self.dt):
+            if self._on_grid is None:
+                # Contiguous copies: the loops multiply them elementwise for every candidate, three times faster
+                # than on the strided halves.
+                W, V = self._response(w)
+                self._on_grid = np.ascontiguousarray(W), np.ascontiguousarray(V)
+            return self._on_grid
+        return self._response(w)
+
+    def _response(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = frequency_variable(w if w is frequency_grid(self.dt) else np.atleast_1d(np.asarray(w, dtype=float)),
+                               self.dt)
         if self._modal:
             X = ((1.0 / (x[:, None] - self._poles[None, :])) @ self._modes).reshape(len(x), self._out.shape[0], -1)
         else:
@@ -348,7 +373,7 @@ def pid_response(gains: PIDGains, h: float | None, w: np.ndarray) -> tuple[np.nd
     """(C_PI, C_D) of the three PIDs at the frequencies w (rad/s), each of shape (len(w), 3): kp + ki / s or
     kp + ki h / (z - 1) on the error, kd N s / (s + N) or b (z - 1) / (z - a) on sigma (:func:`pid_coefficients`)."""
     kp, g_i, g_d, p_d = pid_coefficients(gains, h)
-    x = frequency_variable(np.atleast_1d(np.asarray(w, dtype=float)), h)[:, None]
+    x = frequency_variable(w if w is frequency_grid(h) else np.atleast_1d(np.asarray(w, dtype=float)), h)[:, None]
     return kp + g_i / x, g_d * x / (x - p_d)
 
 
@@ -428,6 +453,11 @@ class JointLoops:
     def margins(self, joint: int, sensitivity: bool = True) -> Margins:
         """The margins of L_j on the grid (``sensitivity``: with the sensitivity peak Ms, else nan)."""
         return margins(self.freqresp(joint), dt=self.dt, w=self.grid, sensitivity=sensitivity)
+
+    def meets(self, joint: int, pm: float, gm_db: float) -> tuple[bool, bool]:
+        """(phase margin met, gain margins met) of L_j on the grid: :func:`harness.tuning.margins.meets`, the
+        verdict of :meth:`margins` without its figures."""
+        return meets(self.freqresp(joint), self.dt, self.grid, pm, gm_db)
 
 
 def joint_loop(

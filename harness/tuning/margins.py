@@ -35,10 +35,12 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 __all__ = [
+    "VERDICT_GUARD",
     "FreqResp",
     "Margins",
     "default_grid",
     "margins",
+    "meets",
     "ss_freqresp",
     "tf_freqresp",
 ]
@@ -160,6 +162,105 @@ def margins(L: FreqResp, dt: float | None = None, w: np.ndarray | None = None, s
         ms = max(ms, float(-res.fun))
     ms = max(ms, ms_end)
     return Margins(gm=gm, pm=pm, dm=dm, ms=ms, wgc=wgc, wpc=wpc, gm_low=gm_low, dt=dt)
+
+
+VERDICT_GUARD = (0.1, 0.01)
+"""What :func:`meets` adds, in deg of phase margin and dB of gain, to the spread of a bracket's two ends before it
+takes the bracket's verdict from the grid alone (the ends are 1 % apart in frequency on the default grid)."""
+
+
+def _decided(ends: tuple[float, float], target: float, guard: float) -> bool | None:
+    """True / False if both ends of a bracket are clearly at or above / below ``target`` (by ``guard`` plus their
+    own spread, which bounds what a smooth function does between them), None if the bracket must be solved."""
+    lo, hi = min(ends), max(ends)
+    room = guard + (hi - lo)
+    if lo - room >= target:
+        return True
+    if hi + room < target:
+        return False
+    return None
+
+
+def meets(L: FreqResp, dt: float | None, w: np.ndarray, pm: float, gm_db: float,
+          guard: tuple[float, float] = VERDICT_GUARD) -> tuple[bool, bool]:
+    """(PM >= ``pm`` deg, GM >= ``gm_db`` dB with the lower gain margin at most -``gm_db``): the verdict of
+    :meth:`Margins.meets` on :func:`margins` (stability aside), for a pass/fail check that needs no figures.
+
+    The same crossings on the same grid ``w``, but a crossing is solved exactly (Brent's method, as
+    :func:`margins`) only where the grid cannot decide it: where the phase margin at its bracket's two ends, or
+    the gain in dB, is not clearly on one side of the target (:func:`_decided`, :data:`VERDICT_GUARD`).  The
+    tuner checks each candidate at every operating point, and almost every crossing is far from the target, so
+    the root search, most of :func:`margins`' work, is mostly skipped.  tests/test_tuning.py holds the verdict
+    equal to :func:`margins`' on real joint loops near and far from the targets."""
+    Lw = L(w)
+    phase_ok = gain_ok = True
+
+    def one(x: float) -> complex:
+        return complex(L(np.array([x]))[0])
+
+    logmag = np.log(np.abs(Lw))
+    s = np.sign(logmag)
+    for k in np.nonzero(s[:-1] * s[1:] < 0)[0]:
+        # The phase margin moves by at most the phase's turn between the ends (not their margins' difference:
+        # L may pass -1 between two ends of equal margin).
+        turn = abs(math.degrees(np.angle(Lw[k + 1] / Lw[k])))
+        ends = (180.0 - abs(math.degrees(np.angle(Lw[k]))), 180.0 - abs(math.degrees(np.angle(Lw[k + 1]))))
+        ok = _decided(ends, pm, guard[0] + turn)
+        if ok is None:
+            x = brentq(lambda x: math.log(abs(one(x))), w[k], w[k + 1], xtol=1e-14 * w[k], rtol=1e-15,
+                       maxiter=200)
+            ok = 180.0 - abs(math.degrees(np.angle(one(x)))) >= pm
+        if not ok:
+            phase_ok = False
+            break
+    for k in np.nonzero(logmag == 0.0)[0]:
+        phase_ok = phase_ok and 180.0 - abs(math.degrees(np.angle(Lw[k]))) >= pm
+    # A phase crossover (Im L = 0, Re L < 0) fails if its gain is within gm_db of 0 dB either way (an upper or a
+    # lower gain margin short).
+    gain_db = 20.0 * logmag / math.log(10.0)
+    im = Lw.imag
+    s = np.sign(im)
+    for k in np.nonzero(s[:-1] * s[1:] < 0)[0]:
+        positive = _decided((float(Lw.real[k]), float(Lw.real[k + 1])), 0.0, 0.0)
+        ok = True if positive else None if positive is None else _gain_decided(gain_db[k], gain_db[k + 1], gm_db,
+                                                                                guard[1])
+        if ok is None:
+            lx = one(brentq(lambda x: one(x).imag, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=1e-15, maxiter=200))
+            ok = lx.real >= 0.0 or _gain_passes(abs(lx), gm_db)
+        if not ok:
+            gain_ok = False
+            break
+    for k in np.nonzero(im == 0.0)[0]:
+        gain_ok = gain_ok and (Lw.real[k] >= 0.0 or _gain_passes(abs(Lw[k]), gm_db))
+    if dt is not None:
+        w_nyq = math.pi / dt
+        L_nyq = complex(L(np.array([w_nyq]))[0])
+        if L_nyq.real < 0.0 and abs(L_nyq.imag) <= 1e-9 * abs(L_nyq):
+            gain_ok = gain_ok and _gain_passes(abs(L_nyq), gm_db)
+    return phase_ok, gain_ok
+
+
+def _gain_decided(a: float, b: float, gm_db: float, guard: float) -> bool | None:
+    """The verdict of a phase crossover whose bracket's ends have gains ``a`` and ``b`` dB: True if both are
+    clearly at least ``gm_db`` below or above 0 dB on the same side, False if both are clearly within it, None if
+    it must be solved (:func:`_decided`'s room)."""
+    room = guard + abs(a - b)
+    lo, hi = min(a, b), max(a, b)
+    if hi + room <= -gm_db or lo - room >= gm_db:
+        return True
+    if lo - room > -gm_db and hi + room < gm_db:
+        return False
+    return None
+
+
+def _gain_passes(mag: float, gm_db: float) -> bool:
+    """A phase crossover of gain ``mag`` keeps the gain margins (:meth:`Margins.meets`): below 1 by at least
+    ``gm_db`` (GM = 1 / mag), or above it by at least that (the lower gain margin 1 / mag)."""
+    if mag < 1.0:
+        return 20.0 * math.log10(1.0 / mag) >= gm_db
+    if mag > 1.0:
+        return 1.0 / mag <= 10.0 ** (-gm_db / 20.0)
+    return True
 
 
 def ss_freqresp(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: float, dt: float | None = None) -> FreqResp:

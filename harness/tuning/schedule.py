@@ -35,7 +35,7 @@ import numpy as np
 from ..controllers import PIDGains
 from ..files import Interrupted, replacing, write_text
 from ..schedule import Axes, GainSchedule, Held
-from .analysis import PAYLOADS, Grid, WorstCase, point_margins
+from .analysis import PAYLOADS, Grid, WorstCase, point_margins, point_verdicts
 from .linearise import OperatingPoint, shared
 from .loops import spectral_radius
 from .parallel import default_workers, worker_pool
@@ -249,10 +249,10 @@ def failures(schedule: GainSchedule, h: float, q: Sequence[float], pm: float, gm
     failing: dict[tuple[int, int], bool] = {}
     for op in node_points(q, (*payloads, heaviest_holdable(q, max(payloads)))):
         c = schedule.payload_class(q, op.tau0)
-        stable, ms = point_margins(op, schedule.gains_at(q, c), geometry, h, sensitivity=False)
-        for m, joint in zip(ms, (1, 2, 3), strict=True):
-            if not m.meets(pm, gm_db) or not stable:
-                failing[(c, joint)] = failing.get((c, joint), False) or m.pm < pm
+        stable, verdicts = point_verdicts(op, schedule.gains_at(q, c), geometry, h, pm, gm_db)
+        for (phase_ok, gain_ok), joint in zip(verdicts, (1, 2, 3), strict=True):
+            if not (phase_ok and gain_ok and stable):
+                failing[(c, joint)] = failing.get((c, joint), False) or not phase_ok
     return failing
 
 
