@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import sys
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from concurrent.futures import Executor, as_completed
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
@@ -241,14 +241,16 @@ def _lowered(schedule: GainSchedule, lower: dict[tuple[int, int, int], bool], kp
 
 
 def failures(schedule: GainSchedule, h: float, q: Sequence[float], pm: float, gm_db: float,
-             payloads: Sequence[float]) -> dict[tuple[int, int], bool]:
+             payloads: Sequence[float], classes: Collection[int] | None = None) -> dict[tuple[int, int], bool]:
     """Where the frozen schedule misses the targets at configuration q: {(class, joint): phase margin short} over
     the holdable ``payloads`` and the heaviest one held there (as :func:`analyse_configuration`), each with the
-    class the effort held there picks."""
+    class the effort held there picks (only the points whose class is in ``classes``, if given)."""
     geometry = shared().geometry
     failing: dict[tuple[int, int], bool] = {}
     for op in node_points(q, (*payloads, heaviest_holdable(q, max(payloads)))):
         c = schedule.payload_class(q, op.tau0)
+        if classes is not None and c not in classes:
+            continue
         stable, verdicts = point_verdicts(op, schedule.gains_at(q, c), geometry, h, pm, gm_db)
         for (phase_ok, gain_ok), joint in zip(verdicts, (1, 2, 3), strict=True):
             if not (phase_ok and gain_ok and stable):
@@ -256,10 +258,9 @@ def failures(schedule: GainSchedule, h: float, q: Sequence[float], pm: float, gm
     return failing
 
 
-def _failures_job(args: tuple[GainSchedule, float, tuple[float, float, float], float, float, tuple[float, ...]]
-                  ) -> dict[tuple[int, int], bool]:
-    schedule, h, q, pm, gm_db, payloads = args
-    return failures(schedule, h, q, pm, gm_db, payloads)
+def _failures_job(args: tuple[GainSchedule, float, tuple[float, float, float], float, float, tuple[float, ...],
+                              frozenset[int] | None]) -> dict[tuple[int, int], bool]:
+    return failures(*args)
 
 
 def repair(schedule: GainSchedule, h: float, configurations: Sequence[Sequence[float]], pm: float = 60.0,
@@ -270,24 +271,26 @@ def repair(schedule: GainSchedule, h: float, configurations: Sequence[Sequence[f
 
     Each node meets them for the plants at the node, but between nodes the interpolated gains meet plants no node
     was tuned for (the inertia and the holdable payloads change with q), and the phase margin there can fall a few
-    degrees short.  In rounds: every configuration still failing is checked (on ``pool``); for each (class, joint)
-    whose loop fails at some holdable payload there, the joint's ki (for a phase margin short; ki sets the PI
-    zero's lag at the crossover) or kp (for a gain margin short) is lowered by ``ki_step`` / ``kp_step`` at the
-    nodes of the configuration's cell in that class, once per node and round however many failing configurations
-    share it; until every configuration passes (at most ``max_rounds`` rounds).  A node's own margins only gain
-    from a lower ki; the analysis after the repair checks nodes and fresh configurations.  Returns the schedule
-    and the number of node gains lowered."""
-    left = [tuple(q) for q in configurations]
+    degrees short.  In rounds: every configuration still failing is checked (on ``pool``; after the first round
+    only at the payloads of the classes it failed in: the others passed, and like the configurations that passed
+    they are taken to stay passing while gains are lowered elsewhere, which the analysis checks); for each
+    (class, joint) whose loop fails at some holdable payload there, the joint's ki (for a phase margin short; ki
+    sets the PI zero's lag at the crossover) or kp (for a gain margin short) is lowered by ``ki_step`` /
+    ``kp_step`` at the nodes of the configuration's cell in that class, once per node and round however many
+    failing configurations share it; until every configuration passes (at most ``max_rounds`` rounds).  A node's
+    own margins only gain from a lower ki; the analysis after the repair checks nodes and fresh configurations.
+    Returns the schedule and the number of node gains lowered."""
+    left: list[tuple[tuple[float, ...], frozenset[int] | None]] = [(tuple(q), None) for q in configurations]
     made = 0
     if progress:  # the most work: every configuration in every round; what passes is given back (skip)
         progress.stage(f"repair at {len(left)} in-between configurations", len(left) * max_rounds)
     for rnd in range(1, max_rounds + 1):
         if progress:
             progress.check(f"round {rnd}", len(left))
-        jobs = [(schedule, h, q, pm, gm_db, tuple(payloads)) for q in left]
+        jobs = [(schedule, h, q, pm, gm_db, tuple(payloads), classes) for q, classes in left]
         found = _run(pool, _failures_job, jobs, progress)
         passed = len(left)
-        left = [q for q, f in zip(left, found, strict=True) if f]
+        left = [(q, frozenset(c for c, _ in f)) for (q, _), f in zip(left, found, strict=True) if f]
         if progress:
             progress.skip((max_rounds - rnd) * (passed - len(left)))
         if not left:
