@@ -7,6 +7,7 @@ import argparse
 import math
 import shutil
 import sys
+from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
 
@@ -338,7 +339,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print("wallmo sweep: --workers is for the local engine; give it or --scheduler / --dask-local",
               file=sys.stderr)
         return EXIT_USAGE
-    spec = override_base(load_sweep(args.spec), args.step, args.gains)
+    spec = replace(override_base(load_sweep(args.spec), args.step, args.gains), force=args.force)
     out = Path(args.out) if args.out else Path("out") / f"sweep_{spec.name}"
     try:
         outcome = run_sweep(
@@ -543,6 +544,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--gains", metavar="FILE", help="a gains TOML file (fixed gains or a schedule) for every case "
                        "instead of the base scenario's gains")
     sweep.add_argument("--keep-runs", action="store_true", help="also write each case's per-step CSV (DIR/runs)")
+    sweep.add_argument("--force", action="store_true", help="run the cases `wallmo run` would refuse without "
+                       "--force (beyond the resource limits, or a step above the gains' largest stable step)")
     sweep.add_argument("--quiet", action="store_true", help="no progress")
     sweep.set_defaults(func=_sweep)
 

@@ -618,10 +618,11 @@ class Scenario:
         *,
         source: str = "<scenario>",
         model_description: ModelDescription | None = None,
+        force: bool = False,
     ) -> Scenario:
         """A scenario from its TOML tables as read (e.g. by tomllib), checked as :meth:`loads` checks text: how a
-        sweep builds its cases."""
-        scenario = _parse(data, Path(base_dir).resolve(), source, source, None)
+        sweep builds its cases (``force``: as :meth:`load`'s)."""
+        scenario = _parse(data, Path(base_dir).resolve(), source, source, None, force)
         scenario.check_fmu(model_description)
         return scenario
 

@@ -4,6 +4,7 @@ value), before any work and without writing anything; or it runs with an honest 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -205,3 +206,6 @@ def test_a_sweep_case_above_its_stable_step_is_refused_before_any_runs(tmp_path:
     assert len(check_cases(spec)) == 2  # parsing alone accepts both
     with pytest.raises(ScenarioError, match=r"case_00001: the step 0.001 s is above the largest stable step"):
         check_cases(spec, StepLimits())
+    forced = replace(spec, force=True)  # `wallmo sweep --force`
+    assert [c.index for c in check_cases(forced, StepLimits())] == [0, 1]
+    assert all(c.force and c.scenario().force for c in forced.cases())

@@ -103,6 +103,8 @@ class Case:
     axes: Mapping[str, Any]
     data: Mapping[str, Any]
     base_dir: str
+    force: bool = False
+    """Lift the limits ``wallmo run --force`` lifts (the resource limits, the step against the gains)."""
 
     @property
     def name(self) -> str:
@@ -110,7 +112,8 @@ class Case:
 
     def scenario(self) -> Scenario:
         """The case's scenario, parsed and checked as any scenario file is."""
-        return Scenario.from_dict({**self.data, "name": self.name}, self.base_dir, source=self.name)
+        return Scenario.from_dict({**self.data, "name": self.name}, self.base_dir, source=self.name,
+                                  force=self.force)
 
 
 @dataclass(frozen=True)
@@ -127,6 +130,8 @@ class SweepSpec:
     seed: int | None
     samples: int
     digest: str = field(compare=False)
+    force: bool = field(default=False, compare=False)
+    """``wallmo sweep --force``: every case forced (:attr:`Case.force`)."""
 
     @property
     def axis_keys(self) -> tuple[str, ...]:
@@ -174,7 +179,7 @@ class SweepSpec:
                         data["start"] = {"q": list(q)}
                         values[pose_axis.key] = list(q)
                     axes = {a.key: values[a.key] for a in self.axes}
-                    yield Case(index, axes, data, self.base_dir)
+                    yield Case(index, axes, data, self.base_dir, self.force)
                     index += 1
         finally:
             if holding is not None:
@@ -537,12 +542,13 @@ def override_base(spec: SweepSpec, step: float | None = None, gains: str | Path 
 
 def check_cases(spec: SweepSpec, steps: StepLimits | None = None) -> list[Case]:
     """Every case of ``spec``, each parsed as a scenario (the first bad one raises ScenarioError naming it); with
-    ``steps``, also each case's step checked against its gains' largest stable step (what a run refuses)."""
+    ``steps``, also each case's step checked against its gains' largest stable step (what a run refuses, unless
+    the sweep is forced)."""
     out = []
     for case in spec.cases():
         try:
             scenario = case.scenario()
-            if steps is not None:
+            if steps is not None and not spec.force:
                 why = steps.refusal(scenario.pid, scenario.fmu_parameters(), scenario.P, scenario.step)
                 if why:
                     raise ScenarioError(f"{case.name}: {why}")
