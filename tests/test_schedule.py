@@ -236,12 +236,13 @@ def test_class_payloads_end_at_the_heaviest_holdable() -> None:
 
 
 # -- the shipped schedule ------------------------------------------------------------------------------------------
-def test_shipped_schedule_covers_the_grid() -> None:
-    """scheduled_1ms.toml: the 5 x 5 x 5 nodes of the analysis grid in the nine payload classes of CLASS_BOUNDS,
-    the held-effort table at every node, PI (kd = 0), every gain positive."""
+@pytest.mark.parametrize("step", ["1ms", "2ms", "4ms"])
+def test_shipped_schedule_covers_the_grid(step: str) -> None:
+    """scheduled_1ms.toml (and the 2 and 4 ms ones): the 5 x 5 x 5 nodes of the analysis grid in the nine payload
+    classes of CLASS_BOUNDS, the held-effort table at every node, PI (kd = 0), every gain positive."""
     from harness.tuning.schedule import CLASS_BOUNDS
 
-    s = read_gains(SCHEDULED)
+    s = read_gains(SCHEDULED.with_name(f"scheduled_{step}.toml"))
     assert isinstance(s, GainSchedule) and s.shape == (5, 5, 5)
     assert s.payload == CLASS_BOUNDS and s.classes == 9 and len(s.held) == 125 and len(s.kp) == 9 * 125
     assert all(v > 0.0 for t in itertools.chain(s.kp, s.ki) for v in t)
@@ -249,7 +250,7 @@ def test_shipped_schedule_covers_the_grid() -> None:
 
 
 SCHEDULED_DEVIATION_MM = {"lift_1ms": 0.26, "move_1ms": 0.45, "slide_1ms": 1.2}
-"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.229, 0.408 and 1.119,
+"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.226, 0.408 and 1.123,
 docs/tuning.md) with a little room; all within 1.5 mm (the schedule on q alone gave 0.42, 2.14 and 7.56: Move and
 Slide need the payload class, which the held effort gives)."""
 
@@ -273,6 +274,24 @@ def test_scheduled_scenarios_at_1ms(name: str) -> None:
     from harness.verdict import judge
 
     assert judge(rec, sc).passed
+
+
+def test_where_the_accuracy_ends() -> None:
+    """The shipped scenarios at the steps of the other schedules (docs/tuning.md, README): at 2 ms with
+    scheduled_2ms.toml Lift passes (0.476 mm) and Slide does not (3.96 mm off the path); at 4 ms
+    scheduled_4ms.toml does not stabilise the frozen loop everywhere, and a run with it is refused."""
+    from harness.cli import main as wallmo
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    gains_2ms = SCHEDULED.with_name("scheduled_2ms.toml")
+    for name, passes, bound_mm in (("lift_1ms", True, 0.5), ("slide_1ms", False, 3.5)):
+        sc = Scenario.load(shipped(name)).with_overrides(step=2e-3, pid=read_gains(gains_2ms))
+        rec = run_scenario(sc)
+        assert judge(rec, sc).passed is passes
+        assert bool(1e3 * rec.deviation.max() < bound_mm) is passes
+    argv = ["run", "lift_1ms", "--step", "4e-3", "--gains", str(SCHEDULED.with_name("scheduled_4ms.toml"))]
+    assert wallmo(argv) == 1
 
 
 def test_shipped_schedule_margins_near_the_scenarios() -> None:
