@@ -300,6 +300,31 @@ def test_joint_loops_match_state_space(h: float | None) -> None:
                     assert x == pytest.approx(y, rel=rtol, abs=1e-300) or (math.isnan(x) and math.isnan(y)), name
 
 
+@pytest.mark.parametrize("h", [1e-3, None])
+def test_searched_joint_loop_is_the_whole_matrix_loop(h: float | None) -> None:
+    """JointLoops(search=j), which keeps the other joints' part of L_j on the plant response between candidates
+    that differ in joint j's gains alone, gives L_j bit for bit as from the whole M, for a run of candidates (the
+    part made once, then reused; a new part when another joint's gains change), PI and PID, the derivative on the
+    measurement or on the error."""
+    geometry = shared().geometry
+    rng = np.random.default_rng(7)
+    base = _shipped_1ms()
+    for op in SMALL_GRID.points()[::3]:
+        plant = PlantResponse.of(op, h, geometry, PAPER_P)
+        for on_measurement in (True, False):
+            others = replace(base, kd=(3.0, 5.0, 0.5), derivative_on_measurement=on_measurement)
+            for j in (1, 2, 3):
+                for k in range(4):
+                    g = others if k < 3 else replace(others, kp=tuple(v * 1.1 for v in others.kp))
+                    kp = list(g.kp)
+                    kp[j - 1] *= rng.uniform(0.5, 2.0)
+                    cand = replace(g, kp=tuple(kp))
+                    searched = JointLoops(plant, cand, h, search=j).response(j, frequency_grid(h))
+                    whole = JointLoops(plant, cand, h).response(j, frequency_grid(h))
+                    assert np.array_equal(searched, whole)
+                assert plant._parts[j - 1][0][0] == j - 1  # the part was made and kept
+
+
 def test_verdict_is_the_margins_verdict() -> None:
     """JointLoops.meets (the verdict from the grid, solved only where the grid cannot decide) says what the margins
     say (Margins.meets), on real joint loops (random configurations at 0, 60 and 120 kg) at 5e-5, 1e-3 and 2e-3 s
@@ -491,6 +516,23 @@ def test_progress_lines() -> None:
     silent.stage("x", 1)
     silent.advance()
     silent.close()
+
+
+def test_progress_of_a_stage_found_as_it_goes() -> None:
+    """The schedule's repair announces its first round and adds each further one as it starts (Progress.extend):
+    the time to go is that of the known work, at the stage's rate so far."""
+    clock, log = _Clock(), io.StringIO()
+    p = Progress("tune", 4, log, clock=clock)
+    p.stage("repair", 100)
+    p.check("round 1", 100)
+    clock.t = 10.0
+    p.advance(100)
+    p.extend(40)
+    p.check("round 2", 40)
+    clock.t = 12.0
+    p.advance(10)
+    last = log.getvalue().splitlines()[-1]
+    assert last == "tune: stage 1/4 (repair, round 2): 10/40 points, 12 s elapsed, ~3 s to go"  # 30 left at 1/9 s
 
 
 @pytest.mark.parametrize("quiet", [False, True], ids=["progress", "quiet"])

@@ -153,7 +153,7 @@ def meets_targets(op: OperatingPoint, gains: PIDGains, geometry: Geometry, h: fl
     """True if joint ``joint``'s loop meets PM >= ``pm`` deg and GM >= ``gm_db`` dB (:meth:`Margins.meets`) with
     the coupled loop stable: :func:`point_margins`' verdict (from :meth:`JointLoops.meets`), the eigenvalues only
     computed if the margins pass."""
-    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others)
+    loops = JointLoops(PlantResponse.of(op, h, geometry, P), gains, h, others, search=joint)
     if not all(loops.meets(joint, pm, gm_db)):
         return False
     return is_stable(coupled_eigenvalues(op, gains, geometry, h, P), h)

@@ -41,7 +41,7 @@ import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import control
 import numpy as np
@@ -309,6 +309,7 @@ class PlantResponse:
             Ap, Bp, _ = plant_matrices(op, h)
             self._A, self._B = np.asarray(Ap, dtype=complex), np.asarray(Bp, dtype=complex)
         self._on_grid: tuple[np.ndarray, np.ndarray] | None = None
+        self._parts: dict[int, tuple[Hashable, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
 
     @staticmethod
     def of(op: OperatingPoint, h: float | None, geometry: Geometry, P: Sequence[float] | None) -> PlantResponse:
@@ -316,6 +317,17 @@ class PlantResponse:
         K = _point_outer_gain(op, geometry, P)
         key = ("plant response", h, geometry, None if P is None else tuple(float(p) for p in P))
         return memo(op, key, lambda: PlantResponse(op, h, K))
+
+    def part(self, key: tuple[Any, ...], make: Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The other joints' part of joint ``key[0]``'s loop on the grid for the gains ``key`` names
+        (:class:`JointLoops`, ``search``): ``make()``, kept for the next call with the same key (the last one per
+        joint: a search varies one joint's gains at a time)."""
+        kept = self._parts.get(key[0])
+        if kept is None or kept[0] != key:
+            kept = (key, make())
+            self._parts[key[0]] = kept
+        return kept[1]
 
     def _shift(self) -> float:
         """s or z in terms of the variable x (x or x + 1), for the solve of the ill-conditioned case."""
@@ -385,15 +397,23 @@ class JointLoops:
     On ``grid`` (by identity; :func:`frequency_grid`) M is computed once for the three joints; a single frequency
     (the margins' root search asks for one at a time) takes a scalar path, the same formulas without the arrays'
     overhead.
+
+    ``search`` j: the tuner's candidates at this point differ in joint j's gains alone.  Then L_j on the grid is
+    formed from M's row j and the other joints' part, (I + M_oo)^-1 M_oj as the two numerators and the
+    determinant of :meth:`response`'s formula, which does not depend on joint j's gains and is kept on the plant
+    response (:meth:`PlantResponse.part`) for the next candidate: the same operations in the same order as from
+    the whole M, so bit for bit the same L_j, a third of M computed per candidate.
     """
 
     def __init__(self, plant: PlantResponse, gains: PIDGains, h: float | None, others: str = "loops",
-                 grid: np.ndarray | None = None) -> None:
-        """The loops of ``gains`` at step h (None: continuous) with the other joints as ``others``."""
+                 grid: np.ndarray | None = None, search: int | None = None) -> None:
+        """The loops of ``gains`` at step h (None: continuous) with the other joints as ``others``; ``search``: the
+        joint whose gains alone change between the loops made on this ``plant`` (class docstring)."""
         if others not in OTHERS:
             raise ValueError(f"others = {others!r}: one of {OTHERS}")
         self.plant, self.gains, self.dt, self.others = plant, gains, h, others
         self.grid = frequency_grid(h) if grid is None else grid
+        self.search = search
         self._pid = pid_coefficients(gains, h)
         self._M_grid: np.ndarray | None = None
 
@@ -409,6 +429,32 @@ class JointLoops:
         W, V = self.plant(w)
         cpi, cd = pid_response(self.gains, self.dt, w)
         return self._combine(cpi[:, :, None], cd[:, :, None], W, V)
+
+    def _rows(self, rows: list[int]) -> np.ndarray:
+        """M's ``rows`` on the grid, shape (len(grid), len(rows), 3): :meth:`_matrix`'s products (and
+        :func:`pid_response`'s), row by row."""
+        W, V = self.plant(self.grid)
+        kp, g_i, g_d, p_d = self._pid
+        x = frequency_variable(self.grid, self.dt)[:, None]
+        cpi, cd = kp[rows] + g_i[rows] / x, g_d[rows] * x / (x - p_d)
+        return self._combine(cpi[:, :, None], cd[:, :, None], W[:, rows, :], V[:, rows, :])
+
+    def _searched(self, j: int) -> np.ndarray:
+        """L_j on the grid from M's row j and the other joints' part (class docstring, ``search``)."""
+        p, q = (k for k in range(3) if k != j)
+        kp, g_i, g_d, p_d = self._pid
+        key = (j, float(kp[p]), float(kp[q]), float(g_i[p]), float(g_i[q]), float(g_d[p]), float(g_d[q]), float(p_d),
+               self.gains.derivative_on_measurement)
+
+        def part() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            M = self._rows([p, q])
+            a, b, c, d = 1.0 + M[:, 0, p], M[:, 0, q], M[:, 1, p], 1.0 + M[:, 1, q]
+            u, v = M[:, 0, j], M[:, 1, j]
+            return d * u - b * v, a * v - c * u, a * d - b * c
+
+        x, y, det = self.plant.part(key, part)
+        row = self._rows([j])[:, 0, :]
+        return row[:, j] - (row[:, p] * x + row[:, q] * y) / det
 
     def _combine(self, cpi: np.ndarray, cd: np.ndarray, W: np.ndarray, V: np.ndarray) -> np.ndarray:
         # -u = C_PI (K dq + dqd) + C_D dqd (derivative on the measurement) or (C_PI + C_D) (K dq + dqd) (on e).
@@ -428,6 +474,8 @@ class JointLoops:
         j = joint - 1
         if w is not self.grid and np.size(w) == 1:
             return np.array([self._effective(self._matrix_at(float(np.ravel(w)[0])).tolist(), j)])
+        if w is self.grid and self.search == joint and self.others == "loops" and self._M_grid is None:
+            return self._searched(j)
         M = self.matrix(w)
         if self.others == "free":
             return M[:, j, j]

@@ -5,7 +5,9 @@ One line per update, e.g. ``tune: stage 3/4 (integral gains, joint 1, step 3/9):
 an estimate of the time left in the stage.  On a terminal the line is rewritten in place (``\\r``); otherwise (a
 log, a pipe) a plain line is written at most every :data:`LOG_INTERVAL` s.  A stage announces the most point
 evaluations it can take; a pass stopped early (a failing point) gives back the rest (:meth:`Progress.skip`), so the
-estimate is an upper one that comes down as the stage goes.
+estimate is an upper one that comes down as the stage goes.  A stage whose work is not known in advance (the
+schedule's repair: how many rounds it takes) announces what it knows and adds the rest as it finds it
+(:meth:`Progress.extend`): its estimate is the time to the end of the known work (the current round).
 
 The progress object is passed down to the code that does the work (``progress=`` of
 :meth:`harness.tuning.analysis.Grid.points`, :func:`harness.tuning.analysis.analyse`, :func:`harness.tuning.tune.tune`);
@@ -79,6 +81,12 @@ class Progress:
     def skip(self, n: int) -> None:
         """``n`` points of the stage's work will not be evaluated (a pass stopped early)."""
         self._skipped += n
+
+    def extend(self, n: int) -> None:
+        """``n`` more point evaluations for the stage, found to be needed as it goes (a stage that announced only
+        the work it knew of, e.g. the schedule's repair, one round at a time)."""
+        if self._work is not None:
+            self._work += n
 
     def line(self) -> str:
         """The current progress line."""

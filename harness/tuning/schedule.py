@@ -282,17 +282,16 @@ def repair(schedule: GainSchedule, h: float, configurations: Sequence[Sequence[f
     Returns the schedule and the number of node gains lowered."""
     left: list[tuple[tuple[float, ...], frozenset[int] | None]] = [(tuple(q), None) for q in configurations]
     made = 0
-    if progress:  # the most work: every configuration in every round; what passes is given back (skip)
-        progress.stage(f"repair at {len(left)} in-between configurations", len(left) * max_rounds)
+    if progress:  # the first round; each further round is added when it starts (how many is not known)
+        progress.stage(f"repair at {len(left)} in-between configurations", len(left))
     for rnd in range(1, max_rounds + 1):
         if progress:
+            if rnd > 1:
+                progress.extend(len(left))
             progress.check(f"round {rnd}", len(left))
         jobs = [(schedule, h, q, pm, gm_db, tuple(payloads), classes) for q, classes in left]
         found = _run(pool, _failures_job, jobs, progress)
-        passed = len(left)
         left = [(q, frozenset(c for c, _ in f)) for (q, _), f in zip(left, found, strict=True) if f]
-        if progress:
-            progress.skip((max_rounds - rnd) * (passed - len(left)))
         if not left:
             break
         # (class, joint, node) -> a phase margin short somewhere (ki lowered) or only gain margins (kp lowered)
