@@ -178,7 +178,7 @@ def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
     assert -0.1 < v.edge_s < -0.05
 
 
-@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "move_edge"])
+@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge"])
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
     run's q, qd, the saturation flags the FMU reported after the step before and the efforts applied over it)."""
@@ -191,8 +191,9 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     assert DEFAULT_GENERATOR == "adaptive"
     scenario = edge_scenario(-0.1) if name == "move_edge" else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
-    # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end).
-    assert name == "move_edge" or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+    # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end;
+    # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does).
+    assert name in ("move_edge", "slide") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)
     sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]

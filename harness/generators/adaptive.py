@@ -23,15 +23,23 @@ rule knows ahead of time how far it can still go and stop:
 1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x),
    linear in x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path; until it is known
    each joint's room is assumed gone within X_PRIOR).  The end ahead moves in to the first x where D(x) falls to
-   D_MIN or a holding effort reaches its reserve, and the braking envelope plans with KAPPA of the mean of D over
-   the way there (the trapezoid, exact for a linear D): sd^2 <= KAPPA (D(0) + D(x_end)) x_end.  It is never
-   bolder than the edge-aware rule's 2 m/s^2.
+   D_MIN or a holding effort reaches its reserve (RESERVE of the range short of the bound), and the braking
+   envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
+   deceleration each joint can give with SWING of its range kept for the loops' swings:
+   sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
-3. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
-   saturated joint, bumpless speed, path accelerations of 2 m/s^2): below V_PLAN, and before anything has been
-   learned, it is that rule exactly.  It is therefore no faster than the edge rule; it is safer.
+3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned, then at the
+   edge rule's 2 m/s^2 (a lagging joint at its bound sets the path, eq. 6).  Speeding up within the learned
+   room instead (KAPPA of the least room_i / |m_i|) held the shipped Lift at 0.85 m/s^2, joint 1 below its bound,
+   and it no longer reached its target within the scenario's second.
+4. **Braking is never sped up by a saturated joint.**  While the request is slower than the path (the operator or
+   an end asks it to slow down), a saturated joint that sets the path (eqs. 8, 10) may lower sd but not raise it
+   above its last value: the loops limit-cycling at the torque bound otherwise hand the path to an overrunning
+   joint at each brief saturation, and sd ratchets up with the joint's momentary speed.
+5. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
+   saturated joint, bumpless speed, braking at 2 m/s^2).  It is no faster than the edge rule; it is safer.
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -46,6 +54,7 @@ from .base import Edge, Triple
 from .edge_aware import AT_EDGE, EdgeAware
 
 __all__ = [
+    "A_PROBE",
     "BLOCK",
     "DRIFT_DS",
     "DRIFT_SPREAD",
@@ -55,6 +64,7 @@ __all__ = [
     "RESERVE",
     "REST_WEIGHT",
     "SETTLE_SAMPLES",
+    "SWING",
     "T_EFFORT",
     "T_SLOPE",
     "VAR_MIN",
@@ -80,8 +90,14 @@ SETTLE_SAMPLES = 25
 T_EFFORT = 0.03
 """Time constant (s) of the low-pass that gives r_i from tau_i - m_i sdd."""
 RESERVE = 0.02
-"""Fraction of each actuator's range kept free of the plan, for the loops' own effort swings."""
-KAPPA = 0.85
+"""Fraction of each actuator's range kept free of the plan (holding, where the path can still stop): the room the
+loops need at rest."""
+SWING = 0.05
+"""Fraction of each actuator's range kept free of the deceleration the braking plans with: the loops' own effort
+swings while the path slows (+-50 N m on joint 1, 2.5 % of its range) come on top of the planned effort.  Where
+the path can still stop is judged to RESERVE (a path held 5 % short of its bound stopped short of reachable
+targets)."""
+KAPPA = 0.6
 """Fraction of the braking deceleration the envelope plans with."""
 D_MIN = 0.05
 """Least deceleration (units of s per s^2) the rule keeps at the point it plans to stop at."""
@@ -95,6 +111,11 @@ X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
 _HOLD, _BRAKE = "hold", "brake"
 """Why the plan ends the path where it does: a joint could not hold the arm, or not brake it, beyond."""
+A_PROBE = 0.5
+"""The path acceleration away from rest (units of s per s^2) until the slopes m_i are learned: a quarter of the
+edge rule's, so that a joint holding within a few per cent of its bound is not driven into it before the rule knows
+what acceleration it can give; still enough for the fit (the variance of the acceleration over its memory,
+A_PROBE^2 / 4 at most, passes VAR_MIN after ~8 samples)."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
 not limit the braking."""
@@ -117,8 +138,11 @@ class Margins:
 
     def start(self, y: Sequence[float]) -> None:
         """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry), worth
-        REST_WEIGHT samples."""
+        REST_WEIGHT samples (and nothing else: the rule restarts the fit at each sample while the path has not yet
+        moved, so that how long it waited does not change what it learns)."""
         self.w, self.wy = REST_WEIGHT, [REST_WEIGHT * v for v in y]
+        self.wx = self.wxx = 0.0
+        self.wxy = [0.0, 0.0, 0.0]
         self.r = list(y)
 
     def update(self, x: float, y: Sequence[float]) -> None:
@@ -154,6 +178,7 @@ class Adaptive(EdgeAware):
     name = "adaptive"
     reads_bounds = True
     summary = "the edge-aware rule braking within the effort margins it learns online"
+    braking_only_slows = True
 
     def __init__(
         self,
@@ -167,6 +192,7 @@ class Adaptive(EdgeAware):
     ) -> None:
         super().__init__(primitive, s_bar, h, s_range)
         self.tau_min, self.tau_max = tau_min, tau_max
+        self.set_rates(A_PROBE, A_PROBE, self.a_brake, self.a_brake)
         self._period = max(1, round(BLOCK / h))
         self.margins = Margins(self._period * h)
         self._count = self._period  # steps to the next sample
@@ -190,9 +216,12 @@ class Adaptive(EdgeAware):
         # one read joint 1's slope on slide.toml as 31 instead of 50 N m s^2/rad; on the reference it is 49.9).
         sd = self.state.sd
         x = (sd - self._sd_sampled) / (n * self.h)
-        self._sd_sampled = sd
         est = self.margins
-        est.update(x, tau)
+        if est.m is None and sd == 0.0 and self._sd_sampled == 0.0:
+            est.start(tau)  # still at the rest it starts from: the latest holding efforts are that rest
+        else:
+            est.update(x, tau)
+        self._sd_sampled = sd
         self._count = n
         self._measure_drift(est.r)
         self._plan(est)
@@ -224,18 +253,22 @@ class Adaptive(EdgeAware):
         self._planned = None
         sd = self.state.sd
         m_fit, r_fit, drift = est.m, est.r, self._drift
+        # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
+        away = A_PROBE if m_fit is None else a_rate
+        up = away if sd >= 0.0 else a_rate
+        down = away if sd <= 0.0 else a_rate
         if m_fit is None or r_fit is None or abs(sd) < V_PLAN * self.s_bar:
-            self.set_rates(a_rate, a_rate, a, a)
+            self.set_rates(down, up, a, a)
             return
         d = 1.0 if sd > 0.0 else -1.0
         s = self.state.s
         base = self._base_hi if d > 0.0 else self._base_lo
         reach = d * (base - s) if math.isfinite(base) else math.inf
         if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back
-            self.set_rates(a_rate, a_rate, a, a)
+            self.set_rates(down, up, a, a)
             return
         end_x, why = reach, (0, 0)
-        lines = []  # per joint (i, D_i(0), dD_i/dx)
+        lines = []  # per joint (i, D_i(0) to the reserve, D_i(0) to the swing, dD_i/dx)
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             span = hi - lo
@@ -256,22 +289,24 @@ class Adaptive(EdgeAware):
                 end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
                 continue
-            # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.
+            # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.  Where the path can
+            # still stop is judged to the reserve; how hard it plans to brake, to the swing.
+            swing = SWING * span
             if -d * m > 0.0:
-                room, shrink = hi - keep - r, g
+                room, room_swing, shrink = hi - keep - r, hi - swing - r, g
             else:
-                room, shrink = r - lo - keep, -g
-            lines.append((i, room / abs(m), shrink / abs(m)))
-        for i, b0, slope in lines:
+                room, room_swing, shrink = r - lo - keep, r - lo - swing, -g
+            lines.append((i, room / abs(m), room_swing / abs(m), shrink / abs(m)))
+        for i, b0, _, slope in lines:
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
                 if x_min < end_x:
                     end_x, why = max(x_min, 0.0), (_BRAKE, i)
         d0 = d1 = math.inf
-        for _, b0, slope in lines:
-            if b0 < d0:
-                d0 = b0
-            b1 = b0 - slope * end_x
+        for _, _, c0, slope in lines:
+            if c0 < d0:
+                d0 = c0
+            b1 = c0 - slope * end_x
             if b1 < d1:
                 d1 = b1
         if not math.isfinite(end_x):
@@ -288,9 +323,9 @@ class Adaptive(EdgeAware):
         # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
         # estimate instead carried a released Move on into the configurations joint 1 could not hold.
         if d > 0.0:
-            self.set_rates(a_rate, a_rate, brake, a)
+            self.set_rates(down, up, brake, a)
         else:
-            self.set_rates(a_rate, a_rate, a, brake)
+            self.set_rates(down, up, a, brake)
 
     @property
     def edge(self) -> Edge | None:

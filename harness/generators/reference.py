@@ -7,14 +7,17 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
-   m_i and the efforts r_i, then the drift d r_i / ds, then the plan: the end ahead and the deceleration toward it;
+   m_i and the efforts r_i (while the path has not yet moved, it restarts the fit from that rest instead), then the
+   drift d r_i / ds, then the plan: the acceleration away from rest each way (A_PROBE until the slopes are known,
+   then A_RATE; toward rest A_RATE), the end ahead and the deceleration toward it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
-2. sd_cmd = sd_req moved at most a_rate h from the last sd;
+2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
 4. every saturated joint that parameterizes the path, is slower than 2 s_bar and stands within 5e-3 (m or rad) of s
    bids sd_i (eq. 7): the slowest lagging one wins (eq. 6 in the direction of motion), else the fastest overrunning
    one that decelerates;
-5. a winner sets s = gamma_i(q_i) and sd = sd_i (eqs. 8, 10), else sd = sd_cmd;
+5. a winner sets s = gamma_i(q_i) and sd = sd_i (eqs. 8, 10), except that while sd_req is slower than the last sd
+   in the last sd's direction (braking) sd_i may not be faster than the last sd; else sd = sd_cmd;
 6. the step's reference uses s; the next step starts from s + h sd.
 """
 
@@ -56,6 +59,7 @@ class PlainAdaptive:
         self.base_hi = upper.s if upper else s_range[1]
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
         self.brake_up = self.brake_down = A_BRAKE  # toward the upper / the lower end
+        self.acc_up = self.acc_down = spec.A_PROBE  # the largest rise / fall of sd per second
         self.s = 0.0
         self.sd = 0.0
         self.last_qd: Triple = (0.0, 0.0, 0.0)
@@ -80,9 +84,14 @@ class PlainAdaptive:
         self.drift: list[float] | None = None
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
-    def sample(self, y: Triple) -> None:
-        x = (self.sd - self.sd_sampled) / (self.period * self.h)
-        self.sd_sampled = self.sd
+    def rest(self, y: Triple) -> None:
+        """The fit restarted from a rest at efforts y (sdd = 0), worth REST_WEIGHT samples."""
+        self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in y], list(y)
+        self.wx = self.wxx = 0.0
+        self.wxy = [0.0, 0.0, 0.0]
+
+    def fit(self, x: float, y: Triple) -> None:
+        """One sample (path acceleration x, efforts y) of the fit of m_i and r_i."""
         m = self.m or (0.0, 0.0, 0.0)
         assert self.r is not None
         self.r = [self.r[i] + self.smooth * ((y[i] - m[i] * x) - self.r[i]) for i in range(3)]
@@ -91,17 +100,25 @@ class PlainAdaptive:
         self.x_last = x
         if self.quiet > 0:
             self.quiet -= 1
+            return
+        f = self.forget
+        self.w = f * self.w + 1.0
+        self.wx = f * self.wx + x
+        self.wxx = f * self.wxx + x * x
+        self.wy = [f * self.wy[i] + y[i] for i in range(3)]
+        self.wxy = [f * self.wxy[i] + x * y[i] for i in range(3)]
+        mean_x = self.wx / self.w
+        var = self.wxx / self.w - mean_x * mean_x
+        if var >= spec.VAR_MIN:
+            self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
+
+    def sample(self, y: Triple) -> None:
+        x = (self.sd - self.sd_sampled) / (self.period * self.h)
+        if self.m is None and self.sd == 0.0 and self.sd_sampled == 0.0:
+            self.rest(y)  # the path has not moved yet: the fit starts from the latest rest
         else:
-            f = self.forget
-            self.w = f * self.w + 1.0
-            self.wx = f * self.wx + x
-            self.wxx = f * self.wxx + x * x
-            self.wy = [f * self.wy[i] + y[i] for i in range(3)]
-            self.wxy = [f * self.wxy[i] + x * y[i] for i in range(3)]
-            mean_x = self.wx / self.w
-            var = self.wxx / self.w - mean_x * mean_x
-            if var >= spec.VAR_MIN:
-                self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
+            self.fit(x, y)
+        self.sd_sampled = self.sd
         # the drift of r_i along s
         f = math.exp(-abs(self.s - self.s_last) / spec.DRIFT_DS)
         self.s_last = self.s
@@ -119,6 +136,10 @@ class PlainAdaptive:
     def plan(self) -> None:
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
         self.brake_up = self.brake_down = A_BRAKE
+        # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at A_RATE
+        away = spec.A_PROBE if self.m is None else A_RATE
+        self.acc_up = away if self.sd >= 0.0 else A_RATE
+        self.acc_down = away if self.sd <= 0.0 else A_RATE
         if self.m is None or self.r is None or abs(self.sd) < spec.V_PLAN * self.s_bar:
             return
         d = 1.0 if self.sd > 0.0 else -1.0
@@ -127,7 +148,7 @@ class PlainAdaptive:
         if reach <= 0.0:
             return
         end_x = reach
-        braking = []  # per joint: the deceleration it allows here, and how fast that falls per unit path ahead
+        braking = []  # per joint: the deceleration it allows (to the reserve, to the swing), its fall per unit ahead
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             keep = spec.RESERVE * (hi - lo)
@@ -143,13 +164,16 @@ class PlainAdaptive:
                 end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
             if abs(m) < spec.M_MIN * (hi - lo):
                 continue
+            swing = spec.SWING * (hi - lo)
             room, shrink = (hi - keep - r, g) if toward_hi else (r - lo - keep, -g)
-            braking.append((room / abs(m), shrink / abs(m)))
-        for b0, slope in braking:
+            room_swing = hi - swing - r if toward_hi else r - lo - swing
+            braking.append((room / abs(m), room_swing / abs(m), shrink / abs(m)))
+        # where the path can still stop: to the reserve; how hard it brakes there: to the swing
+        for b0, _, slope in braking:
             if slope > 0.0:
                 end_x = min(end_x, max((b0 - spec.D_MIN) / slope, 0.0))
-        d0 = min([b0 for b0, _ in braking] + [math.inf])
-        d1 = min([b0 - slope * end_x for b0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
+        d0 = min([c0 for _, c0, _ in braking] + [math.inf])
+        d1 = min([c0 - slope * end_x for _, c0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
         brake = min(A_BRAKE, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
         if end_x < reach:
             if d > 0.0:
@@ -167,7 +191,7 @@ class PlainAdaptive:
     ) -> tuple[float, float, int]:
         if self.r is None:
             if self.started:
-                self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in tau], list(tau)
+                self.rest(tau)
             self.started = True
         else:
             self.count += 1
@@ -185,8 +209,8 @@ class PlainAdaptive:
             d = s - self.lo_end
             brake = min(math.sqrt(2.0 * self.brake_down * abs(d)), abs(d) / h)
             sd_req = max(sd_req, -math.copysign(brake, d))
-        # 2. bumpless: at most a_rate h from the last speed
-        sd_cmd = min(max(sd_req, sd_last - A_RATE * h), sd_last + A_RATE * h)
+        # 2. bumpless: at most acc_up h up and acc_down h down from the last speed
+        sd_cmd = min(max(sd_req, sd_last - self.acc_down * h), sd_last + self.acc_up * h)
         # 3. the direction of motion
         lead = sd_req if sd_req != 0.0 else sd_last
         direction = 0.0 if lead == 0.0 else math.copysign(1.0, lead)
@@ -217,7 +241,12 @@ class PlainAdaptive:
         if winner is None:
             i_star, self.sd = 0, sd_cmd
         else:
-            self.sd, _, i_star, self.s = winner
+            sd_i, _, i_star, self.s = winner
+            # while the request is slower than the path in its direction of motion, the winner may not raise sd
+            motion = 0.0 if sd_last == 0.0 else math.copysign(1.0, sd_last)
+            if motion != 0.0 and motion * sd_req < motion * sd_last and motion * sd_i > motion * sd_last:
+                sd_i = sd_last
+            self.sd = sd_i
         # 6. this step's reference, and the integral of eq. (8) for the next
         out = (self.s, self.sd, i_star)
         self.s += h * self.sd

@@ -58,6 +58,9 @@ class Repaired(Rule):
     max_jump: float = math.inf
     """A saturated joint whose place on the path, gamma_i(q_i), is farther than this (m or rad) from s cannot set
     the path (unlimited here)."""
+    braking_only_slows: bool = False
+    """While the request is slower than the path in its direction of motion (the operator or an end asks it to
+    slow down), a joint that sets the path may lower its speed but not raise it (here it may: eq. 10 as printed)."""
 
     def __init__(
         self,
@@ -141,7 +144,12 @@ class Repaired(Rule):
             st.i_star = 0
             st.sd = sd_cmd
         else:
-            st.sd, _, st.i_star, st.s = pick  # eq. (8) at t*: s = gamma_i*(q_i*)
+            sd, _, st.i_star, st.s = pick  # eq. (8) at t*: s = gamma_i*(q_i*)
+            if self.braking_only_slows and sd_last != 0.0:
+                d = 1.0 if sd_last > 0.0 else -1.0
+                if d * sd_req < d * sd_last and d * sd > d * sd_last:
+                    sd = sd_last
+            st.sd = sd
         # No clip to [s_min, s_max] (step 6): the envelope lands the joystick's path on the end (d / h cap) and
         # sends a path that a joint carried past it back; clipping would stop the reference under a moving joint.
 
