@@ -25,7 +25,7 @@ rule knows ahead of time how far it can still go and stop:
    each joint's room is assumed gone within X_PRIOR).  The end ahead moves in to the first x where D(x) falls to
    D_MIN or a holding effort reaches its reserve (RESERVE of the range short of the bound), and the braking
    envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
-   deceleration each joint can give with SWING of its range kept for the loops' swings:
+   deceleration each joint can give with room kept for the loops' swings (SWING, SWING_ACC):
    sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
@@ -65,6 +65,7 @@ __all__ = [
     "REST_WEIGHT",
     "SETTLE_SAMPLES",
     "SWING",
+    "SWING_ACC",
     "T_EFFORT",
     "T_SLOPE",
     "VAR_MIN",
@@ -97,6 +98,11 @@ SWING = 0.05
 swings while the path slows (+-50 N m on joint 1, 2.5 % of its range) come on top of the planned effort.  Where
 the path can still stop is judged to RESERVE (a path held 5 % short of its bound stopped short of reachable
 targets)."""
+SWING_ACC = 0.5
+"""The loops' swing counted in path acceleration (units of s per s^2): a joint whose effort changes little with the
+path acceleration swings little, so joint i keeps min(SWING of its range, SWING_ACC |m_i|) free of the braking
+plan, and at least RESERVE (with SWING alone, joint 1 holding 913 of 1000 N m on slide.toml at a slope of 54 left
+the plan D_MIN, and the path crept to its target too late)."""
 KAPPA = 0.6
 """Fraction of the braking deceleration the envelope plans with."""
 D_MIN = 0.05
@@ -291,7 +297,7 @@ class Adaptive(EdgeAware):
                 continue
             # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.  Where the path can
             # still stop is judged to the reserve; how hard it plans to brake, to the swing.
-            swing = SWING * span
+            swing = max(keep, min(SWING * span, SWING_ACC * abs(m)))
             if -d * m > 0.0:
                 room, room_swing, shrink = hi - keep - r, hi - swing - r, g
             else:

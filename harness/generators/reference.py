@@ -164,7 +164,7 @@ class PlainAdaptive:
                 end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
             if abs(m) < spec.M_MIN * (hi - lo):
                 continue
-            swing = spec.SWING * (hi - lo)
+            swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
             room, shrink = (hi - keep - r, g) if toward_hi else (r - lo - keep, -g)
             room_swing = hi - swing - r if toward_hi else r - lo - swing
             braking.append((room / abs(m), room_swing / abs(m), shrink / abs(m)))
