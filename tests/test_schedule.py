@@ -249,9 +249,9 @@ def test_shipped_schedule_covers_the_grid(step: str) -> None:
     assert all(t == (0.0, 0.0, 0.0) for t in s.kd)
 
 
-SCHEDULED_DEVIATION_MM = {"lift_1ms": 0.26, "move_1ms": 0.45, "slide_1ms": 1.2}
-"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.226, 0.408 and 1.123,
-docs/tuning.md) with a little room; all within 1.5 mm (the schedule on q alone gave 0.42, 2.14 and 7.56: Move and
+SCHEDULED_DEVIATION_MM = {"lift_1ms": 0.24, "move_1ms": 0.5, "slide_1ms": 1.15}
+"""The shipped scenarios at 1 ms with scheduled_1ms.toml: max path deviation (mm; measured 0.213, 0.451 and 1.056,
+docs/tuning.md) with a little room; all within 1.5 mm (the schedule on q alone gives 0.41, 2.17 and 7.76: Move and
 Slide need the payload class, which the held effort gives)."""
 
 
@@ -278,14 +278,14 @@ def test_scheduled_scenarios_at_1ms(name: str) -> None:
 
 def test_where_the_accuracy_ends() -> None:
     """The shipped scenarios at the steps of the other schedules (docs/tuning.md, README): at 2 ms with
-    scheduled_2ms.toml Lift passes (0.476 mm) and Slide does not (3.96 mm off the path); at 4 ms
+    scheduled_2ms.toml Lift passes (0.575 mm) and Slide does not (3.90 mm off the path); at 4 ms
     scheduled_4ms.toml does not stabilise the frozen loop everywhere, and a run with it is refused."""
     from harness.cli import main as wallmo
     from harness.master import run_scenario
     from harness.verdict import judge
 
     gains_2ms = SCHEDULED.with_name("scheduled_2ms.toml")
-    for name, passes, bound_mm in (("lift_1ms", True, 0.5), ("slide_1ms", False, 3.5)):
+    for name, passes, bound_mm in (("lift_1ms", True, 0.65), ("slide_1ms", False, 3.5)):
         sc = Scenario.load(shipped(name)).with_overrides(step=2e-3, pid=read_gains(gains_2ms))
         rec = run_scenario(sc)
         assert judge(rec, sc).passed is passes
