@@ -185,15 +185,17 @@ def test_parameters_outside_the_fmus_ranges_are_refused_before_any_work(paramete
 
 
 def test_a_step_above_the_gains_stable_step_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """The default gains are stable up to 5.4e-5 s (docs/tuning.md): at 1 ms the run would diverge (2310 mm), so it
-    is refused with the figure; --force runs it, and the verdict fails it."""
+    """The default gains are stable up to 5.4e-5 s (docs/tuning.md): at 1 ms the loop diverges (every joint at its
+    bound and still moving after 1 s, 55 mm off the path), so the run is refused with the figure; --force runs it,
+    and the verdict fails it."""
     argv = ["run", "lift", "--step", "1e-3", "--out", str(tmp_path / "o"), "--quiet"]
     assert wallmo(argv) == 1
     err = capsys.readouterr().err
     assert "--step 0.001: the step 0.001 s is above the largest stable step of its gains, 5.4e-05 s" in err
     assert not (tmp_path / "o").exists()
     assert wallmo([*argv, "--force"]) == 3
-    assert "runaway" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "FAIL (off the path" in out and "still moving at the end" in out and "100 / 100 / 100 %" in out
 
 
 def test_a_sweep_case_above_its_stable_step_is_refused_before_any_runs(tmp_path: Path) -> None:

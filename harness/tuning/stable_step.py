@@ -2,12 +2,13 @@
 loop (the FMU linearised through Model Exchange, ZOH at h, the discrete PIDs and Fig. 7's outer loop closed,
 :mod:`harness.tuning.loops`) is stable over the joint box at every payload, for the run's FMU parameters.
 
-A run above that step diverges somewhere (the default gains, stable to 5.4e-5 s, run Lift at 1 ms 2310 mm off the
-path), so ``wallmo run`` refuses it with the figure unless ``--force``, and a sweep refuses such a case before any
-runs.  The check uses :data:`CHECK_GRID` (3 configurations per joint x 0, 65 and 130 kg): a fifth of a second
-against the full grid's 1.5 s, and for every gains file shipped or tuned here the same limit as the full grid.  A
-check is cached per (gains, outer gain, FMU parameters but the payload and the start, step), so a sweep over poses
-and payloads pays it once; ``StepLimits`` holds that cache, one per command, no state outside it.
+A run above that step diverges somewhere (the default gains, stable to 5.4e-5 s, run Lift at 1 ms with every joint
+at its bound and still moving after 1 s, 55 mm off the path), so ``wallmo run`` refuses it with the figure unless
+``--force``, and a sweep refuses such a case before any runs (unless ``wallmo sweep --force``).  The check uses
+:data:`CHECK_GRID` (3 configurations per joint x 0, 65 and 130 kg): a fifth of a second against the full grid's
+1.5 s, and for every gains file shipped or tuned here the same limit as the full grid.  A check is cached per
+(gains, outer gain, FMU parameters but the payload and the start, step), so a sweep over poses and payloads pays
+it once; ``StepLimits`` holds that cache, one per command, no state outside it.
 """
 
 from __future__ import annotations
