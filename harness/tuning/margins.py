@@ -95,12 +95,17 @@ def default_grid(dt: float | None, w_min: float = 1e-3, w_max: float = 1e7, n: i
     return np.logspace(math.log10(w_min), math.log10(w_max), n)
 
 
+def _root(fun: Callable[[float], float], lo: float, hi: float) -> float:
+    """The root of ``fun`` in the bracket [lo, hi], by Brent's method to machine precision."""
+    return float(brentq(fun, lo, hi, xtol=1e-14 * lo, rtol=1e-15, maxiter=200))
+
+
 def _roots(fun: Callable[[float], float], w: np.ndarray, values: np.ndarray) -> list[float]:
     """Sign changes of ``values`` on ``w`` refined with Brent's method on ``fun``."""
     out = []
     s = np.sign(values)
     for k in np.nonzero(s[:-1] * s[1:] < 0)[0]:
-        out.append(brentq(fun, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=1e-15, maxiter=200))
+        out.append(_root(fun, w[k], w[k + 1]))
     for k in np.nonzero(values == 0.0)[0]:
         out.append(float(w[k]))
     return out
@@ -207,8 +212,7 @@ def meets(L: FreqResp, dt: float | None, w: np.ndarray, pm: float, gm_db: float,
         ends = (180.0 - abs(math.degrees(np.angle(Lw[k]))), 180.0 - abs(math.degrees(np.angle(Lw[k + 1]))))
         ok = _decided(ends, pm, guard[0] + turn)
         if ok is None:
-            x = brentq(lambda x: math.log(abs(one(x))), w[k], w[k + 1], xtol=1e-14 * w[k], rtol=1e-15,
-                       maxiter=200)
+            x = _root(lambda x: math.log(abs(one(x))), w[k], w[k + 1])
             ok = 180.0 - abs(math.degrees(np.angle(one(x)))) >= pm
         if not ok:
             phase_ok = False
@@ -225,7 +229,7 @@ def meets(L: FreqResp, dt: float | None, w: np.ndarray, pm: float, gm_db: float,
         ok = True if positive else None if positive is None else _gain_decided(gain_db[k], gain_db[k + 1], gm_db,
                                                                                 guard[1])
         if ok is None:
-            lx = one(brentq(lambda x: one(x).imag, w[k], w[k + 1], xtol=1e-14 * w[k], rtol=1e-15, maxiter=200))
+            lx = one(_root(lambda x: one(x).imag, w[k], w[k + 1]))
             ok = lx.real >= 0.0 or _gain_passes(abs(lx), gm_db)
         if not ok:
             gain_ok = False
