@@ -11,8 +11,10 @@ Along a path q(s) the effort of joint i is affine in the path acceleration (Sect
 
 The rule does not know m_i or r_i.  :class:`Margins` estimates them per joint from the reference's path
 acceleration and the applied effort, one sample a millisecond: m_i by weighted least squares over ~0.1 s, started
-from the rest the arm is in (where r_i is the holding effort the integrators carry and sdd = 0) and skipping the
-~25 ms the loops take to settle after each change of the acceleration; r_i as a low-pass of tau_i - m_i sdd.  The
+from the rest the arm is in (where r_i is the holding effort the integrators carry and sdd = 0), skipping the
+~25 ms the loops take to settle after each change of the acceleration, and with the share of the measured drift
+of r_i along s taken out (while the path speeds up, s grows with sdd, and the fit read the drift as slope); r_i as
+a low-pass of tau_i - m_i sdd.  The
 edge-aware rule's own piecewise-constant path acceleration (ramps at 2 m/s^2) is the excitation; on slide.toml
 the fit gives joint 1's slope as 50.3 N m s^2/rad where the FMU's M(q) dq/ds is 50.1.  Braking in the
 direction of motion d at deceleration D changes joint i's effort by -d m_i D, so the room r_i leaves to the bound
@@ -22,11 +24,15 @@ rule knows ahead of time how far it can still go and stop:
 
 1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x),
    linear in x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path; until it is known
-   each joint's room is assumed gone within X_PRIOR).  The end ahead moves in to the first x where D(x) falls to
+   each joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at
+   least).  The end ahead moves in to the first x where D(x) falls to
    D_MIN or a holding effort reaches its reserve (RESERVE of the range short of the bound), and the braking
    envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
    deceleration each joint can give with room kept for the loops' swings (SWING, SWING_ACC):
-   sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.
+   sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The holding
+   ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) an end planned
+   from the measured drift stays where it was, so the path cannot creep past it; and once the braking is planned
+   the path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
@@ -38,7 +44,12 @@ rule knows ahead of time how far it can still go and stop:
    an end asks it to slow down), a saturated joint that sets the path (eqs. 8, 10) may lower sd but not raise it
    above its last value: the loops limit-cycling at the torque bound otherwise hand the path to an overrunning
    joint at each brief saturation, and sd ratchets up with the joint's momentary speed.
-5. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
+5. **A saturated joint speeds the path up no faster than the rate limit.**  A joint that sets the path (eqs. 8,
+   10) may slow it down at once, but raise |sd| only by the rate limit of the step: a joint saturated in the loops'
+   swing at the start of a press bids its momentary speed, and as a "lagging" joint (slower than the operator's
+   request) it set sd to it, from 0.05 to 0.29 m/s within 60 ms (acceptance case 484, a Move at 95 kg), past the
+   point where joint 1 could hold the arm.
+6. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
    saturated joint, bumpless speed, braking at 2 m/s^2).  It is no faster than the edge rule; it is safer.
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
@@ -54,9 +65,11 @@ from .base import Edge, Triple
 from .edge_aware import AT_EDGE, EdgeAware
 
 __all__ = [
+    "ACC_PER_BRAKE",
     "A_PROBE",
     "BLOCK",
     "DRIFT_DS",
+    "DRIFT_PRIOR",
     "DRIFT_SPREAD",
     "D_MIN",
     "KAPPA",
@@ -115,6 +128,14 @@ DRIFT_SPREAD = 6e-3
 """Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted."""
 X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
+ACC_PER_BRAKE = 2.0
+"""Once the braking is planned, the path speeds up at most this many times the deceleration the plan expects."""
+DRIFT_PRIOR = 1.0
+"""Until the drift is known, each joint's holding effort is assumed to move toward its nearer bound, and its braking
+room to shrink, by at least this fraction of its actuator range per unit path (1/m or 1/rad).  The room/X_PRIOR
+prior alone assumed a slow drift where the room was small: acceptance case 120 (Move at 84 kg, joint 1 holding 957
+of 1000 N m at the start) drifts at 1770 N m per m, the prior said 230, and the arm was past where it could be held
+before the drift was measured."""
 _HOLD, _BRAKE = "hold", "brake"
 """Why the plan ends the path where it does: a joint could not hold the arm, or not brake it, beyond."""
 A_PROBE = 0.5
@@ -134,7 +155,7 @@ class Margins:
     def __init__(self, period: float) -> None:
         self.forget = math.exp(-period / T_SLOPE)
         self.smooth = 1.0 - math.exp(-period / T_EFFORT)
-        self.w = self.wx = self.wxx = 0.0
+        self.w = self.wx = self.wxx = self.ws = self.wxs = 0.0
         self.wy = [0.0, 0.0, 0.0]
         self.wxy = [0.0, 0.0, 0.0]
         self.m: list[float] | None = None
@@ -142,16 +163,19 @@ class Margins:
         self.x_last = 0.0
         self.quiet = 0
 
-    def start(self, y: Sequence[float]) -> None:
-        """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry), worth
-        REST_WEIGHT samples (and nothing else: the rule restarts the fit at each sample while the path has not yet
-        moved, so that how long it waited does not change what it learns)."""
+    def start(self, y: Sequence[float], s: float) -> None:
+        """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry) and path
+        parameter s, worth REST_WEIGHT samples (and nothing else: the rule restarts the fit at each sample while the
+        path has not yet moved, so that how long it waited does not change what it learns)."""
         self.w, self.wy = REST_WEIGHT, [REST_WEIGHT * v for v in y]
-        self.wx = self.wxx = 0.0
+        self.ws = REST_WEIGHT * s
+        self.wx = self.wxx = self.wxs = 0.0
         self.wxy = [0.0, 0.0, 0.0]
         self.r = list(y)
 
-    def update(self, x: float, y: Sequence[float]) -> None:
+    def update(self, x: float, y: Sequence[float], s: float, drift: Sequence[float] | None) -> None:
+        """One sample: path acceleration x, efforts y at path parameter s; ``drift`` the d r_i / ds measured so
+        far (None: not yet)."""
         m = self.m or (0.0, 0.0, 0.0)
         now = [y[i] - m[i] * x for i in range(3)]
         k = self.smooth
@@ -168,13 +192,23 @@ class Margins:
         self.w = f * self.w + 1.0
         self.wx = f * self.wx + x
         self.wxx = f * self.wxx + x * x
+        self.ws = f * self.ws + s
+        self.wxs = f * self.wxs + x * s
         for i in range(3):
             self.wy[i] = f * self.wy[i] + y[i]
             self.wxy[i] = f * self.wxy[i] + x * y[i]
         mean_x = self.wx / self.w
         var = self.wxx / self.w - mean_x * mean_x
         if var >= VAR_MIN:
-            self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
+            # The efforts drift along s while the path speeds up (the holding effort grows as the arm reaches out),
+            # and s grows with x: a fit of y on x alone reads that drift as slope.  On acceptance case 81 (a Move at
+            # 111 kg accelerating from rest at a constant x) it bent joint 1's slope from -180 to -112 N m s^2/m
+            # while the true one grew to -250, and took the drift out of r_i, so the drift fit read ~0 instead of
+            # 2300 N m/m.  The measured drift's share, d r_i/ds cov(x, s), is taken out of cov(x, y_i) (one step of
+            # backfitting the two fits against each other).
+            c = self.wxs / self.w - mean_x * self.ws / self.w
+            g = drift or (0.0, 0.0, 0.0)
+            self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * c) / var for i in range(3)]
 
 
 class Adaptive(EdgeAware):
@@ -185,6 +219,7 @@ class Adaptive(EdgeAware):
     reads_bounds = True
     summary = "the edge-aware rule braking within the effort margins it learns online"
     braking_only_slows = True
+    speeding_up_rate_limited = True
 
     def __init__(
         self,
@@ -224,9 +259,9 @@ class Adaptive(EdgeAware):
         x = (sd - self._sd_sampled) / (n * self.h)
         est = self.margins
         if est.m is None and sd == 0.0 and self._sd_sampled == 0.0:
-            est.start(tau)  # still at the rest it starts from: the latest holding efforts are that rest
+            est.start(tau, self.state.s)  # still at the rest it starts from: the latest holding efforts are that rest
         else:
-            est.update(x, tau)
+            est.update(x, tau, self.state.s, self._drift)
         self._sd_sampled = sd
         self._count = n
         self._measure_drift(est.r)
@@ -255,17 +290,24 @@ class Adaptive(EdgeAware):
     def _plan(self, est: Margins) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
-        self._lo_end, self._hi_end = self._base_lo, self._base_hi
-        self._planned = None
         sd = self.state.sd
         m_fit, r_fit, drift = est.m, est.r, self._drift
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
         away = A_PROBE if m_fit is None else a_rate
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
-        if m_fit is None or r_fit is None or abs(sd) < V_PLAN * self.s_bar:
+        if r_fit is None or abs(sd) < V_PLAN * self.s_bar:
+            # Near rest the estimates say little.  An end planned from the measured drift stays where it was: dropped,
+            # the path crept on at V_PLAN s_bar (each time it got faster the plan stopped it again) past where a
+            # joint could hold the arm, and it fell (acceptance case 120).  One planned from the prior is a guess
+            # and goes: kept, it held a 39 kg Lift 0.8 mm from its start for good (case 458).
+            if drift is None:
+                self._lo_end, self._hi_end = self._base_lo, self._base_hi
+                self._planned = None
             self.set_rates(down, up, a, a)
             return
+        self._lo_end, self._hi_end = self._base_lo, self._base_hi
+        self._planned = None
         d = 1.0 if sd > 0.0 else -1.0
         s = self.state.s
         base = self._base_hi if d > 0.0 else self._base_lo
@@ -279,18 +321,28 @@ class Adaptive(EdgeAware):
             lo, hi = self.tau_min[i], self.tau_max[i]
             span = hi - lo
             keep = RESERVE * span
-            r, m = r_fit[i], m_fit[i]
+            # Until the slopes are learned the holding ends still count (they need r_i alone); the braking lines
+            # wait for m_i.  A Slide on a slow stick ramp (acceptance case 64, 117 kg) never learned them, was never
+            # planned, and ran on past where joint 1 could hold the arm.
+            r, m = r_fit[i], (m_fit[i] if m_fit is not None else 0.0)
+            toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
+            # Holding: r_i must stay inside the bounds less the reserve.
             if drift is not None:
                 g = d * drift[i]  # the drift of r_i per unit path ahead
-            else:  # not measured yet: the worst it may be, the room on the braking side gone in X_PRIOR
-                g = (hi - keep - r if -d * m > 0.0 else -(r - lo - keep)) / X_PRIOR
-            # Holding: r_i must stay inside the bounds less the reserve.
-            if g > 0.0:
-                end_hold = (hi - keep - r) / g
-            elif g < 0.0:
-                end_hold = (r - lo - keep) / -g
+                if g > 0.0:
+                    end_hold = (hi - keep - r) / g
+                elif g < 0.0:
+                    end_hold = (r - lo - keep) / -g
+                else:
+                    end_hold = math.inf
+                shrink = g if toward_hi else -g
             else:
-                end_hold = math.inf
+                # Not measured yet: the worst it may be.  The room to the nearer bound and the room braking uses are
+                # each gone within X_PRIOR, and shrink at DRIFT_PRIOR of the range per unit path at least.
+                steep = DRIFT_PRIOR * span
+                near = min(hi - keep - r, r - lo - keep)
+                end_hold = min(X_PRIOR, near / steep)
+                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / X_PRIOR, steep)
             if end_hold < end_x:
                 end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
@@ -298,10 +350,10 @@ class Adaptive(EdgeAware):
             # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.  Where the path can
             # still stop is judged to the reserve; how hard it plans to brake, to the swing.
             swing = max(keep, min(SWING * span, SWING_ACC * abs(m)))
-            if -d * m > 0.0:
-                room, room_swing, shrink = hi - keep - r, hi - swing - r, g
+            if toward_hi:
+                room, room_swing = hi - keep - r, hi - swing - r
             else:
-                room, room_swing, shrink = r - lo - keep, r - lo - swing, -g
+                room, room_swing = r - lo - keep, r - lo - swing
             lines.append((i, room / abs(m), room_swing / abs(m), shrink / abs(m)))
         for i, b0, _, slope in lines:
             if slope > 0.0:
@@ -328,10 +380,15 @@ class Adaptive(EdgeAware):
         # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
         # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
         # estimate instead carried a released Move on into the configurations joint 1 could not hold.
+        # Speeding up is held to ACC_PER_BRAKE times that deceleration: the slopes drift along the path and the fit
+        # only sees it when the acceleration changes, so the faster the path got on the way out the more the plan
+        # relied on stale slopes when it had to stop (acceptance case 81: a Move at 111 kg sped up at 2 m/s^2 with
+        # 0.4 m/s^2 planned to brake; joint 1's slope had grown from 180 to 250 by then and the arm fell).
+        cap = ACC_PER_BRAKE * brake
         if d > 0.0:
-            self.set_rates(down, up, brake, a)
+            self.set_rates(down, min(up, cap), brake, a)
         else:
-            self.set_rates(down, up, a, brake)
+            self.set_rates(min(down, cap), up, a, brake)
 
     @property
     def edge(self) -> Edge | None:
@@ -355,7 +412,7 @@ class Adaptive(EdgeAware):
         elif self._started:
             # The effort applied over the path's first step is the holding effort the PIDs' integrators start
             # from (the FMU reports none before a first step): the rest the fit starts at.
-            self.margins.start(tau)
+            self.margins.start(tau, self.state.s)
             self._learning = True
         else:
             self._started = True

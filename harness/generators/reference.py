@@ -17,7 +17,8 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    bids sd_i (eq. 7): the slowest lagging one wins (eq. 6 in the direction of motion), else the fastest overrunning
    one that decelerates;
 5. a winner sets s = gamma_i(q_i) and sd = sd_i (eqs. 8, 10), except that while sd_req is slower than the last sd
-   in the last sd's direction (braking) sd_i may not be faster than the last sd; else sd = sd_cmd;
+   in the last sd's direction (braking) sd_i may not be faster than the last sd, and that sd_i may be farther from
+   rest than the last sd by no more than the step's rate limit; else sd = sd_cmd;
 6. the step's reference uses s; the next step starts from s + h sd.
 """
 
@@ -70,7 +71,7 @@ class PlainAdaptive:
         self.started = False
         self.count = 0
         self.sd_sampled = 0.0
-        self.w = self.wx = self.wxx = 0.0
+        self.w = self.wx = self.wxx = self.ws = self.wxs = 0.0
         self.wy = [0.0, 0.0, 0.0]
         self.wxy = [0.0, 0.0, 0.0]
         self.m: list[float] | None = None
@@ -85,9 +86,10 @@ class PlainAdaptive:
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
-        """The fit restarted from a rest at efforts y (sdd = 0), worth REST_WEIGHT samples."""
+        """The fit restarted from a rest at efforts y (sdd = 0) here on the path, worth REST_WEIGHT samples."""
         self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in y], list(y)
-        self.wx = self.wxx = 0.0
+        self.ws = spec.REST_WEIGHT * self.s
+        self.wx = self.wxx = self.wxs = 0.0
         self.wxy = [0.0, 0.0, 0.0]
 
     def fit(self, x: float, y: Triple) -> None:
@@ -105,12 +107,17 @@ class PlainAdaptive:
         self.w = f * self.w + 1.0
         self.wx = f * self.wx + x
         self.wxx = f * self.wxx + x * x
+        self.ws = f * self.ws + self.s
+        self.wxs = f * self.wxs + x * self.s
         self.wy = [f * self.wy[i] + y[i] for i in range(3)]
         self.wxy = [f * self.wxy[i] + x * y[i] for i in range(3)]
         mean_x = self.wx / self.w
         var = self.wxx / self.w - mean_x * mean_x
         if var >= spec.VAR_MIN:
-            self.m = [(self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) / var for i in range(3)]
+            # the slope of y_i on x with the measured drift's share d r_i/ds cov(x, s) taken out
+            cov_xs = self.wxs / self.w - mean_x * self.ws / self.w
+            g = self.drift or [0.0, 0.0, 0.0]
+            self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * cov_xs) / var for i in range(3)]
 
     def sample(self, y: Triple) -> None:
         x = (self.sd - self.sd_sampled) / (self.period * self.h)
@@ -134,14 +141,16 @@ class PlainAdaptive:
         self.plan()
 
     def plan(self) -> None:
-        self.lo_end, self.hi_end = self.base_lo, self.base_hi
         self.brake_up = self.brake_down = A_BRAKE
         # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at A_RATE
         away = spec.A_PROBE if self.m is None else A_RATE
         self.acc_up = away if self.sd >= 0.0 else A_RATE
         self.acc_down = away if self.sd <= 0.0 else A_RATE
-        if self.m is None or self.r is None or abs(self.sd) < spec.V_PLAN * self.s_bar:
+        if self.r is None or abs(self.sd) < spec.V_PLAN * self.s_bar:
+            if self.drift is None:  # near rest: ends planned from the prior go, those from the measured drift stay
+                self.lo_end, self.hi_end = self.base_lo, self.base_hi
             return
+        self.lo_end, self.hi_end = self.base_lo, self.base_hi
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
         reach = d * (base - self.s) if math.isfinite(base) else math.inf
@@ -152,20 +161,24 @@ class PlainAdaptive:
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             keep = spec.RESERVE * (hi - lo)
-            r, m = self.r[i], self.m[i]
+            r, m = self.r[i], (self.m[i] if self.m is not None else 0.0)  # no braking line until m_i is known
             toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
             if self.drift is not None:
                 g = d * self.drift[i]
+                if g > 0.0:
+                    end_x = min(end_x, max((hi - keep - r) / g, 0.0))
+                elif g < 0.0:
+                    end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
+                shrink = g if toward_hi else -g
             else:
-                g = (hi - keep - r if toward_hi else -(r - lo - keep)) / spec.X_PRIOR
-            if g > 0.0:
-                end_x = min(end_x, max((hi - keep - r) / g, 0.0))
-            elif g < 0.0:
-                end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
+                # the worst drift: both rooms gone within X_PRIOR, and shrinking at DRIFT_PRIOR of the range at least
+                steep = spec.DRIFT_PRIOR * (hi - lo)
+                end_x = min(end_x, max(min(spec.X_PRIOR, min(hi - keep - r, r - lo - keep) / steep), 0.0))
+                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / spec.X_PRIOR, steep)
             if abs(m) < spec.M_MIN * (hi - lo):
                 continue
             swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
-            room, shrink = (hi - keep - r, g) if toward_hi else (r - lo - keep, -g)
+            room = hi - keep - r if toward_hi else r - lo - keep
             room_swing = hi - swing - r if toward_hi else r - lo - swing
             braking.append((room / abs(m), room_swing / abs(m), shrink / abs(m)))
         # where the path can still stop: to the reserve; how hard it brakes there: to the swing
@@ -180,10 +193,13 @@ class PlainAdaptive:
                 self.hi_end = self.s + d * end_x
             else:
                 self.lo_end = self.s + d * end_x
+        # speeding up held to ACC_PER_BRAKE times the deceleration planned
         if d > 0.0:
             self.brake_up = brake
+            self.acc_up = min(self.acc_up, spec.ACC_PER_BRAKE * brake)
         else:
             self.brake_down = brake
+            self.acc_down = min(self.acc_down, spec.ACC_PER_BRAKE * brake)
 
     # -- steps 1-6 ------------------------------------------------------------------------------------------------
     def step(
@@ -246,6 +262,8 @@ class PlainAdaptive:
             motion = 0.0 if sd_last == 0.0 else math.copysign(1.0, sd_last)
             if motion != 0.0 and motion * sd_req < motion * sd_last and motion * sd_i > motion * sd_last:
                 sd_i = sd_last
+            # and it may speed the path up (either way) no faster than the rate limit
+            sd_i = min(max(sd_i, min(sd_last, 0.0) - self.acc_down * h), max(sd_last, 0.0) + self.acc_up * h)
             self.sd = sd_i
         # 6. this step's reference, and the integral of eq. (8) for the next
         out = (self.s, self.sd, i_star)

@@ -58,6 +58,9 @@ class Repaired(Rule):
     max_jump: float = math.inf
     """A saturated joint whose place on the path, gamma_i(q_i), is farther than this (m or rad) from s cannot set
     the path (unlimited here)."""
+    speeding_up_rate_limited: bool = False
+    """A joint that sets the path may speed it up (away from rest, either way) no faster than the rate limit of
+    step 2 allows; slowing down is not limited (here it is not limited either way: eqs. 8, 10 as printed)."""
     braking_only_slows: bool = False
     """While the request is slower than the path in its direction of motion (the operator or an end asks it to
     slow down), a joint that sets the path may lower its speed but not raise it (here it may: eq. 10 as printed)."""
@@ -149,6 +152,10 @@ class Repaired(Rule):
                 d = 1.0 if sd_last > 0.0 else -1.0
                 if d * sd_req < d * sd_last and d * sd > d * sd_last:
                     sd = sd_last
+            if self.speeding_up_rate_limited:
+                hi = (sd_last if sd_last > 0.0 else 0.0) + self._dv_up
+                lo = (sd_last if sd_last < 0.0 else 0.0) - self._dv_down
+                sd = hi if sd > hi else lo if sd < lo else sd
             st.sd = sd
         # No clip to [s_min, s_max] (step 6): the envelope lands the joystick's path on the end (d / h cap) and
         # sends a path that a joint carried past it back; clipping would stop the reference under a moving joint.
