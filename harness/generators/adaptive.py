@@ -103,7 +103,7 @@ SETTLE_SAMPLES = 25
 """Samples the slope fit skips after such a change (25 ms at one a millisecond)."""
 T_EFFORT = 0.03
 """Time constant (s) of the low-pass that gives r_i from tau_i - m_i sdd."""
-RESERVE = 0.02
+RESERVE = 0.015
 """Fraction of each actuator's range kept free of the plan (holding, where the path can still stop): the room the
 loops need at rest."""
 SWING = 0.05
@@ -121,11 +121,14 @@ KAPPA = 0.6
 D_MIN = 0.05
 """Least deceleration (units of s per s^2) the rule keeps at the point it plans to stop at."""
 V_PLAN = 0.05
-"""Below this fraction of s_bar the path is (nearly) at rest and the rule brakes as the edge-aware one."""
+"""Below this fraction of s_bar the path is (nearly) at rest: the rule plans the holding ends alone, both ways, and
+brakes toward them as the edge-aware rule does."""
 DRIFT_DS = 0.03
 """Memory of the fit of the drift d r_i / ds, in path distance (m or rad): samples weigh exp(-distance / DRIFT_DS)."""
-DRIFT_SPREAD = 6e-3
-"""Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted."""
+DRIFT_SPREAD = 3e-3
+"""Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted: the
+drift is known after ~10 mm of path (acceptance case 458: at s = 0.010), inside the window DRIFT_PRIOR leaves a
+joint that holds 96 % of its bound (6 mm, the first value, needed ~20 mm)."""
 X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
 ACC_PER_BRAKE = 2.0
@@ -136,8 +139,8 @@ room to shrink, by at least this fraction of its actuator range per unit path (1
 prior alone assumed a slow drift where the room was small: acceptance case 120 (Move at 84 kg, joint 1 holding 957
 of 1000 N m at the start) drifts at 1770 N m per m, the prior said 230, and the arm was past where it could be held
 before the drift was measured."""
-_HOLD, _BRAKE = "hold", "brake"
-"""Why the plan ends the path where it does: a joint could not hold the arm, or not brake it, beyond."""
+_HOLD, _BRAKE, _MOVE = "hold", "brake", "move"
+"""Why the path ends where it does: a joint could not hold the arm, brake it, or (at its bound) move it beyond."""
 A_PROBE = 0.5
 """The path acceleration away from rest (units of s per s^2) until the slopes m_i are learned: a quarter of the
 edge rule's, so that a joint holding within a few per cent of its bound is not driven into it before the rule knows
@@ -246,6 +249,7 @@ class Adaptive(EdgeAware):
         self._s_last = 0.0
         self._drift: list[float] | None = None
         self._planned: tuple[float, tuple[str, int]] | None = None
+        self._at_edge: tuple[float, tuple[str, int]] | None = None
 
     def _learn(self, tau: Triple) -> None:
         """Once per BLOCK: a sample for the estimator (the path acceleration over the period and the effort applied
@@ -266,6 +270,18 @@ class Adaptive(EdgeAware):
         self._count = n
         self._measure_drift(est.r)
         self._plan(est)
+        # The end the path stands at stays its edge until it moves away: at rest the holding ends are planned again
+        # from the resting efforts, a little farther than the end the moving path was stopped at (acceptance case
+        # 329 stopped short of its out-of-reach target and reported no edge).  A saturated joint that holds the path
+        # near rest is an edge too: the actuator cannot take the arm farther (case 195, a Lift at 87 kg stopped
+        # 13 mm short of its kinematic edge by joint 1 at its bound).
+        planned, st = self._planned, self.state
+        if planned is not None and abs(st.s - planned[0]) <= AT_EDGE:
+            self._at_edge = planned
+        elif st.i_star and abs(st.sd) < V_PLAN * self.s_bar:
+            self._at_edge = (st.s, (_MOVE, st.i_star - 1))
+        elif self._at_edge is not None and abs(st.s - self._at_edge[0]) > AT_EDGE:
+            self._at_edge = None
 
     def _measure_drift(self, r: list[float] | None) -> None:
         """d r_i / ds by least squares of r_i on s over the last DRIFT_DS of path (None until the samples spread
@@ -287,6 +303,31 @@ class Adaptive(EdgeAware):
         if var >= DRIFT_SPREAD * DRIFT_SPREAD:
             self._drift = [(self._dsr[i] / w - mean_s * self._dr[i] / w) / var for i in range(3)]
 
+    def _hold_end(self, i: int, d: float, r: float, drift: list[float] | None) -> float:
+        """How far (path units, in direction d) joint i's effort r can drift before it reaches its bound less the
+        reserve: along the measured drift, or until it is measured the worst it may be, toward the nearer bound at
+        DRIFT_PRIOR of the range per unit path and within X_PRIOR (negative: already past it)."""
+        lo, hi = self.tau_min[i], self.tau_max[i]
+        keep = RESERVE * (hi - lo)
+        if drift is None:
+            return min(X_PRIOR, min(hi - keep - r, r - lo - keep) / (DRIFT_PRIOR * (hi - lo)))
+        g = d * drift[i]
+        if g > 0.0:
+            return (hi - keep - r) / g
+        if g < 0.0:
+            return (r - lo - keep) / -g
+        return math.inf
+
+    def _set_end(self, end: float, d: float, why: tuple[str, int]) -> None:
+        """The end the path brakes to in direction d, and why (for :attr:`edge`: the nearer of the two stays)."""
+        if d > 0.0:
+            self._hi_end = end
+        else:
+            self._lo_end = end
+        s = self.state.s
+        if self._planned is None or abs(end - s) < abs(self._planned[0] - s):
+            self._planned = (end, why)
+
     def _plan(self, est: Margins) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
@@ -296,20 +337,26 @@ class Adaptive(EdgeAware):
         away = A_PROBE if m_fit is None else a_rate
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
-        if r_fit is None or abs(sd) < V_PLAN * self.s_bar:
-            # Near rest the estimates say little.  An end planned from the measured drift stays where it was: dropped,
-            # the path crept on at V_PLAN s_bar (each time it got faster the plan stopped it again) past where a
-            # joint could hold the arm, and it fell (acceptance case 120).  One planned from the prior is a guess
-            # and goes: kept, it held a 39 kg Lift 0.8 mm from its start for good (case 458).
-            if drift is None:
-                self._lo_end, self._hi_end = self._base_lo, self._base_hi
-                self._planned = None
+        if r_fit is None:
             self.set_rates(down, up, a, a)
             return
         self._lo_end, self._hi_end = self._base_lo, self._base_hi
         self._planned = None
-        d = 1.0 if sd > 0.0 else -1.0
         s = self.state.s
+        if abs(sd) < V_PLAN * self.s_bar:
+            # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
+            # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
+            # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);
+            # dropped, the path crept on at V_PLAN s_bar past where joint 1 could hold the arm (cases 43, 120).
+            for d in (1.0, -1.0):
+                base = self._base_hi if d > 0.0 else self._base_lo
+                reach = d * (base - s) if math.isfinite(base) else math.inf
+                end_x, i = min((self._hold_end(j, d, r_fit[j], drift), j) for j in range(3))
+                if 0.0 < reach and end_x < reach:
+                    self._set_end(s + d * max(end_x, 0.0), d, (_HOLD, i))
+            self.set_rates(down, up, a, a)
+            return
+        d = 1.0 if sd > 0.0 else -1.0
         base = self._base_hi if d > 0.0 else self._base_lo
         reach = d * (base - s) if math.isfinite(base) else math.inf
         if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back
@@ -326,23 +373,12 @@ class Adaptive(EdgeAware):
             # planned, and ran on past where joint 1 could hold the arm.
             r, m = r_fit[i], (m_fit[i] if m_fit is not None else 0.0)
             toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
-            # Holding: r_i must stay inside the bounds less the reserve.
+            end_hold = self._hold_end(i, d, r, drift)
             if drift is not None:
-                g = d * drift[i]  # the drift of r_i per unit path ahead
-                if g > 0.0:
-                    end_hold = (hi - keep - r) / g
-                elif g < 0.0:
-                    end_hold = (r - lo - keep) / -g
-                else:
-                    end_hold = math.inf
+                g = d * drift[i]
                 shrink = g if toward_hi else -g
-            else:
-                # Not measured yet: the worst it may be.  The room to the nearer bound and the room braking uses are
-                # each gone within X_PRIOR, and shrink at DRIFT_PRIOR of the range per unit path at least.
-                steep = DRIFT_PRIOR * span
-                near = min(hi - keep - r, r - lo - keep)
-                end_hold = min(X_PRIOR, near / steep)
-                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / X_PRIOR, steep)
+            else:  # not measured yet: the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR at least
+                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / X_PRIOR, DRIFT_PRIOR * span)
             if end_hold < end_x:
                 end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
@@ -371,12 +407,7 @@ class Adaptive(EdgeAware):
             d1 = d0
         brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
         if end_x < reach:
-            end = s + d * end_x
-            if d > 0.0:
-                self._hi_end = end
-            else:
-                self._lo_end = end
-            self._planned = (end, why)
+            self._set_end(s + d * end_x, d, why)
         # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
         # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
         # estimate instead carried a released Move on into the configurations joint 1 could not hold.
@@ -393,9 +424,9 @@ class Adaptive(EdgeAware):
     @property
     def edge(self) -> Edge | None:
         kinematic = super().edge
-        if kinematic is not None or self._planned is None:
+        if kinematic is not None or self._at_edge is None:
             return kinematic
-        end, (kind, i) = self._planned
+        end, (kind, i) = self._at_edge
         if abs(self.state.s - end) > AT_EDGE:
             return None
         return Edge(end, f"joint {i + 1} could not {kind} the arm beyond it (its effort near its bound)")

@@ -140,17 +140,38 @@ class PlainAdaptive:
             self.drift = [(self.dsr[i] / self.dw - mean_s * self.dr[i] / self.dw) / var for i in range(3)]
         self.plan()
 
+    def hold_end(self, i: int, d: float) -> float:
+        """How far joint i's effort may drift in direction d before it is RESERVE short of a bound: along the
+        measured drift, or (not measured yet) toward the nearer bound at DRIFT_PRIOR of the range per unit path,
+        within X_PRIOR."""
+        lo, hi = self.tau_min[i], self.tau_max[i]
+        keep, r = spec.RESERVE * (hi - lo), self.r[i]
+        if self.drift is None:
+            return min(spec.X_PRIOR, min(hi - keep - r, r - lo - keep) / (spec.DRIFT_PRIOR * (hi - lo)))
+        g = d * self.drift[i]
+        return (hi - keep - r) / g if g > 0.0 else (r - lo - keep) / -g if g < 0.0 else math.inf
+
     def plan(self) -> None:
         self.brake_up = self.brake_down = A_BRAKE
         # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at A_RATE
         away = spec.A_PROBE if self.m is None else A_RATE
         self.acc_up = away if self.sd >= 0.0 else A_RATE
         self.acc_down = away if self.sd <= 0.0 else A_RATE
-        if self.r is None or abs(self.sd) < spec.V_PLAN * self.s_bar:
-            if self.drift is None:  # near rest: ends planned from the prior go, those from the measured drift stay
-                self.lo_end, self.hi_end = self.base_lo, self.base_hi
+        if self.r is None:
             return
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
+        if abs(self.sd) < spec.V_PLAN * self.s_bar:
+            # near rest: the holding ends both ways, from the efforts now
+            for d in (1.0, -1.0):
+                base = self.base_hi if d > 0.0 else self.base_lo
+                reach = d * (base - self.s) if math.isfinite(base) else math.inf
+                end_x = min(self.hold_end(i, d) for i in range(3))
+                if 0.0 < reach and end_x < reach:
+                    if d > 0.0:
+                        self.hi_end = self.s + d * max(end_x, 0.0)
+                    else:
+                        self.lo_end = self.s + d * max(end_x, 0.0)
+            return
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
         reach = d * (base - self.s) if math.isfinite(base) else math.inf
@@ -163,18 +184,12 @@ class PlainAdaptive:
             keep = spec.RESERVE * (hi - lo)
             r, m = self.r[i], (self.m[i] if self.m is not None else 0.0)  # no braking line until m_i is known
             toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
+            end_x = min(end_x, max(self.hold_end(i, d), 0.0))
             if self.drift is not None:
-                g = d * self.drift[i]
-                if g > 0.0:
-                    end_x = min(end_x, max((hi - keep - r) / g, 0.0))
-                elif g < 0.0:
-                    end_x = min(end_x, max((r - lo - keep) / -g, 0.0))
-                shrink = g if toward_hi else -g
-            else:
-                # the worst drift: both rooms gone within X_PRIOR, and shrinking at DRIFT_PRIOR of the range at least
-                steep = spec.DRIFT_PRIOR * (hi - lo)
-                end_x = min(end_x, max(min(spec.X_PRIOR, min(hi - keep - r, r - lo - keep) / steep), 0.0))
-                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / spec.X_PRIOR, steep)
+                shrink = d * self.drift[i] if toward_hi else -d * self.drift[i]
+            else:  # the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR of the range at least
+                room = hi - keep - r if toward_hi else r - lo - keep
+                shrink = max(room / spec.X_PRIOR, spec.DRIFT_PRIOR * (hi - lo))
             if abs(m) < spec.M_MIN * (hi - lo):
                 continue
             swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
