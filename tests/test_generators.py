@@ -178,7 +178,45 @@ def test_edge_rule_stops_at_the_joint_range_and_says_so() -> None:
     assert -0.1 < v.edge_s < -0.05
 
 
-@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge"])
+def hold_scenario():
+    """Acceptance case 120: Move 0.23 m at s_bar = 0.12 m/s, 84 kg, the stick stepped to full and held, from
+    q = (0.559, 0.884, 0.872), where joint 1 holds 957 of 1000 N m and its holding effort rises ~1770 N m per m of
+    Move: the target is beyond what joint 1 can hold."""
+    from harness.scenario import Scenario
+
+    return Scenario.from_dict(
+        {
+            "name": "move_hold", "duration": 2.0, "step": 5e-5,
+            "start": {"q": [0.5591411228566617, 0.8835321902173019, 0.872290869101006]},
+            "parameters": {"m_payload": 84.46317981461127, "h_int": 5e-5},
+            "joystick": {"s_bar": {"move": 0.11918252379332638},
+                         "profile": {"kind": "ramp", "mode": "move", "t_start": 0.0, "t_end": 1e-6, "alpha_end": 1.0}},
+            "target": {"s": [0.23219777791819574]},
+        },
+        ".",
+        source="move_hold",
+    )  # fmt: skip
+
+
+def test_default_rule_stops_short_of_the_holding_edge_and_says_so() -> None:
+    """Acceptance case 120: the edge rule lets the arm fall; the default stops on the path before joint 1 runs out
+    of holding torque, at rest, and reports joint 1 (before the ends were planned near rest too, the path crept on
+    at V_PLAN s_bar with joint 1 at its bound and the arm fell, 1898 mm off the path)."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = hold_scenario()
+    edge = judge(run_scenario(scenario, rule="edge"), scenario)
+    assert edge.runaway
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.target_reachable is False and v.stopped_at_edge and "joint 1" in v.edge
+    assert v.max_deviation_mm < 1.5
+    assert 0.0 < v.edge_s < 0.05
+
+
+@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold"])
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
     run's q, qd, the saturation flags the FMU reported after the step before and the efforts applied over it)."""
@@ -189,7 +227,8 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     from harness.scenario import Scenario, shipped
 
     assert DEFAULT_GENERATOR == "adaptive"
-    scenario = edge_scenario(-0.1) if name == "move_edge" else Scenario.load(shipped(name))
+    scenarios = {"move_edge": lambda: edge_scenario(-0.1), "move_hold": hold_scenario}
+    scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
     # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end;
     # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does).

@@ -30,9 +30,10 @@ rule knows ahead of time how far it can still go and stop:
    envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
    deceleration each joint can give with room kept for the loops' swings (SWING, SWING_ACC):
    sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The holding
-   ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) an end planned
-   from the measured drift stays where it was, so the path cannot creep past it; and once the braking is planned
-   the path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.
+   ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) they alone are
+   planned, both ways, from the efforts then, so the path cannot creep past them; and once the braking is planned
+   the path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.  A path that stands
+   at a planned end, or is held near rest by a saturated joint, reports it as its edge.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
@@ -105,7 +106,9 @@ T_EFFORT = 0.03
 """Time constant (s) of the low-pass that gives r_i from tau_i - m_i sdd."""
 RESERVE = 0.015
 """Fraction of each actuator's range kept free of the plan (holding, where the path can still stop): the room the
-loops need at rest."""
+loops need at rest.  At 2 % (the first value), with the holding ends planned at rest too, joints holding 95-96 %
+of their bound stopped reachable Lifts and Slides (acceptance cases 7, 12, 22, 458); at 1 % heavy Slides fell
+(cases 16, 64)."""
 SWING = 0.05
 """Fraction of each actuator's range kept free of the deceleration the braking plans with: the loops' own effort
 swings while the path slows (+-50 N m on joint 1, 2.5 % of its range) come on top of the planned effort.  Where
