@@ -25,8 +25,9 @@ Run = tuple[Recording, ModelDescription]
 
 @pytest.fixture(scope="module")
 def move() -> Run:
-    """The first 0.3 s of the shipped Move, in which joint 1 saturates, and its model description."""
-    scenario = Scenario.load(shipped("move")).with_overrides(duration=0.3)
+    """The shipped Move, in which joint 1 saturates while braking at the target (0.58-0.62 s under the default
+    rule), and its model description."""
+    scenario = Scenario.load(shipped("move"))
     return run_scenario(scenario), scenario.resolved_model_description()
 
 
@@ -119,7 +120,7 @@ def test_effort_is_relative_to_its_bound_and_saturation_is_shaded(move: Run, mov
     p = start_values(md)
     ax = _axis(move_fig, "applied effort")
     sat = rec["sat1"] == 1.0
-    assert sat.any(), "joint 1 should saturate in the first 0.3 s of Move"
+    assert sat.any(), "joint 1 should saturate on the shipped Move"
     (rel,) = [ln for ln in ax.get_lines() if ln.get_label() == "tau1 / bound"]
     y = np.asarray(rel.get_ydata())
     np.testing.assert_allclose(y[rec["tau1"] >= 0], (rec["tau1"] / p["tau_max[1]"])[rec["tau1"] >= 0])
