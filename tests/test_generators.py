@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,9 +14,14 @@ from harness.master import Recording
 
 
 class Identity:
-    """A synthetic primitive: every joint parameterizes the path with gamma_i(q) = q (dgamma/dq = 1)."""
+    """A synthetic primitive: every joint parameterizes the path with gamma_i(q) = q (dgamma/dq = 1), inside joint
+    ranges wider than any path a test takes (so the edge-aware rules find no kinematic edge)."""
 
     parameterizing_joints = (1, 2, 3)
+    geom = SimpleNamespace(q_min=(-10.0, -10.0, -10.0), q_max=(10.0, 10.0, 10.0))
+
+    def q_of_s(self, s: float) -> tuple[float, float, float]:
+        return (s, s, s)
 
     def gamma(self, i: int, q: float) -> float:
         return q
@@ -30,8 +37,18 @@ H = 1e-3
 FREE = (False, False, False)
 
 
+@functools.cache
+def bounds() -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The FMU's actuator bounds (Table 3), for the rules that read them."""
+    from harness.plant import start_values
+    from harness.scenario import installed_model_description
+
+    p = start_values(installed_model_description())
+    return tuple(p[f"tau_min[{i}]"] for i in (1, 2, 3)), tuple(p[f"tau_max[{i}]"] for i in (1, 2, 3))
+
+
 def gen(rule: str, s_range: tuple[float, float] = (-math.inf, math.inf), **kw: float) -> Rule:
-    return make_generator(rule, Identity(), 1.0, H, s_range, **kw)  # type: ignore[arg-type]
+    return make_generator(rule, Identity(), 1.0, H, s_range, bounds(), **kw)  # type: ignore[arg-type]
 
 
 def test_paper_argmin_picks_slow_joint_eq6() -> None:
@@ -138,6 +155,45 @@ def test_lift_repaired_tracks_and_reaches_target(payload: float) -> None:
     assert rec.deviation.max() < 1.5e-3
     assert rec["s"][-1] == pytest.approx(0.3, abs=5e-4)  # the scenario's target
     assert max(abs(rec[f"qd{i}"][-1]) for i in (1, 2, 3)) < 1e-2  # at rest at the target
+
+
+def test_adaptive_lets_a_lagging_joint_slow_the_path_at_once_but_speed_it_up_at_the_rate_limit_only() -> None:
+    """Eq. (6) lets a saturated joint slower than the operator's request set the path, to slow it down; one faster
+    than the path (saturated in the loops' swing at the start of a press) would speed it up at once (acceptance case
+    484: 0.05 to 0.29 m/s in 60 ms).  The edge rule follows it; the default raises sd by the rate limit only."""
+    from harness.generators.adaptive import A_PROBE
+
+    edge, default = gen("edge"), gen("adaptive")
+    for g in (edge, default):
+        g.state.sd = 0.05
+    fast = ((0.0, 0.0, 0.0), (0.29, 0.0, 0.0), (True, False, False))
+    assert edge.step(1.0, *fast) == (0.0, 0.29, 1)
+    assert default.step(1.0, *fast) == (0.0, 0.05 + A_PROBE * H, 1)
+    slow = gen("adaptive")
+    slow.state.sd = 0.05
+    assert slow.step(1.0, (0.0, 0.0, 0.0), (0.01, 0.0, 0.0), (True, False, False)) == (0.0, 0.01, 1)
+
+
+def test_the_slope_fit_takes_the_drift_out() -> None:
+    """tau_i = m_i sdd + r0_i + g_i s along a path speeding up from rest at a constant sdd: s grows with sdd, so a fit
+    of tau_i on sdd alone reads the drift g_i as slope; with the drift's share g_i cov(x, s) taken out it gives m_i
+    (the fit is exact for this model: every moment carries the same weights)."""
+    from harness.generators.adaptive import Margins
+
+    m, r0, g = (-180.0, 40.0, -80.0), (700.0, 1200.0, 210.0), (2300.0, -600.0, 400.0)
+    fit, alone = Margins(H), Margins(H)
+    for est in (fit, alone):
+        est.start(r0, 0.0)
+    s = sd = 0.0
+    for _ in range(300):
+        x = 2.0
+        sd += x * H
+        s += sd * H
+        y = [m[i] * x + r0[i] + g[i] * s for i in range(3)]
+        fit.update(x, y, s, g)
+        alone.update(x, y, s, None)
+    assert fit.m == pytest.approx(m, rel=1e-6)
+    assert alone.m is not None and alone.m[0] > m[0] + 0.2 * abs(m[0])  # joint 1's slope read ~20 % too flat
 
 
 # -- the default rule: edges, and the fast rule against its plain version ----------------------------------------

@@ -7,9 +7,10 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
-   m_i and the efforts r_i (while the path has not yet moved, it restarts the fit from that rest instead), then the
-   drift d r_i / ds, then the plan: the acceleration away from rest each way (A_PROBE until the slopes are known,
-   then A_RATE; toward rest A_RATE), the end ahead and the deceleration toward it;
+   m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
+   restarts the fit from that rest instead), then the drift d r_i / ds, then the plan: the acceleration away from
+   rest each way (A_PROBE until the slopes are known, then A_RATE; toward rest A_RATE); near rest the holding ends
+   both ways; else the end ahead, the deceleration toward it, and the speed-up held to ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
