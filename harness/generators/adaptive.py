@@ -107,8 +107,8 @@ T_EFFORT = 0.03
 RESERVE = 0.015
 """Fraction of each actuator's range kept free of the plan (holding, where the path can still stop): the room the
 loops need at rest.  At 2 % (the first value), with the holding ends planned at rest too, joints holding 95-96 %
-of their bound stopped reachable Lifts and Slides (acceptance cases 7, 12, 22, 458); at 1 % heavy Slides fell
-(cases 16, 64)."""
+of their bound stopped reachable Lifts and Slides short (acceptance cases 12, 22, 28, 38); at 1 % heavy Slides
+left the path or fell (cases 16, 84, 64)."""
 SWING = 0.05
 """Fraction of each actuator's range kept free of the deceleration the braking plans with: the loops' own effort
 swings while the path slows (+-50 N m on joint 1, 2.5 % of its range) come on top of the planned effort.  Where
