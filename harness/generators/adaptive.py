@@ -14,9 +14,9 @@ acceleration and the applied effort, one sample a millisecond: m_i by weighted l
 from the rest the arm is in (where r_i is the holding effort the integrators carry and sdd = 0), skipping the
 ~25 ms the loops take to settle after each change of the acceleration, and with the share of the measured drift
 of r_i along s taken out (while the path speeds up, s grows with sdd, and the fit read the drift as slope); r_i as
-a low-pass of tau_i - m_i sdd.  The
-edge-aware rule's own piecewise-constant path acceleration (ramps at 2 m/s^2) is the excitation; on slide.toml
-the fit gives joint 1's slope as 50.3 N m s^2/rad where the FMU's M(q) dq/ds is 50.1.  Braking in the
+a low-pass of tau_i - m_i sdd.  The edge-aware rule's own piecewise-constant path acceleration (ramps at 2 m/s^2)
+is the excitation; on slide.toml the fit gives joint 1's slope as 50.3 N m s^2/rad where the FMU's M(q) dq/ds is
+50.1.  Braking in the
 direction of motion d at deceleration D changes joint i's effort by -d m_i D, so the room r_i leaves to the bound
 on that side, less a reserve for the loops' own transients, allows D_i = room_i / |m_i|; and as the arm moves the
 room changes at the rate r_i drifts along s (the holding torque grows as the arm reaches out).  With both, the
@@ -25,8 +25,8 @@ rule knows ahead of time how far it can still go and stop:
 1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x),
    linear in x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path; until it is known
    each joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at
-   least).  The end ahead moves in to the first x where D(x) falls to
-   D_MIN or a holding effort reaches its reserve (RESERVE of the range short of the bound), and the braking
+   least).  The end ahead moves in to the first x where D(x) falls to D_MIN or a holding effort reaches its
+   reserve (RESERVE of the range short of the bound), and the braking
    envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
    deceleration each joint can give with room kept for the loops' swings (SWING, SWING_ACC):
    sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The holding
@@ -375,13 +375,7 @@ class Adaptive(EdgeAware):
             # wait for m_i.  A Slide on a slow stick ramp (acceptance case 64, 117 kg) never learned them, was never
             # planned, and ran on past where joint 1 could hold the arm.
             r, m = r_fit[i], (m_fit[i] if m_fit is not None else 0.0)
-            toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
             end_hold = self._hold_end(i, d, r, drift)
-            if drift is not None:
-                g = d * drift[i]
-                shrink = g if toward_hi else -g
-            else:  # not measured yet: the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR at least
-                shrink = max((hi - keep - r if toward_hi else r - lo - keep) / X_PRIOR, DRIFT_PRIOR * span)
             if end_hold < end_x:
                 end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
@@ -389,10 +383,14 @@ class Adaptive(EdgeAware):
             # Braking at D moves tau_i by -d m_i D: toward hi if -d m_i > 0, else toward lo.  Where the path can
             # still stop is judged to the reserve; how hard it plans to brake, to the swing.
             swing = max(keep, min(SWING * span, SWING_ACC * abs(m)))
-            if toward_hi:
+            if -d * m > 0.0:
                 room, room_swing = hi - keep - r, hi - swing - r
             else:
                 room, room_swing = r - lo - keep, r - lo - swing
+            if drift is not None:  # the braking room shrinks as r_i drifts toward that side
+                shrink = d * drift[i] if -d * m > 0.0 else -d * drift[i]
+            else:  # not measured yet: the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR at least
+                shrink = max(room / X_PRIOR, DRIFT_PRIOR * span)
             lines.append((i, room / abs(m), room_swing / abs(m), shrink / abs(m)))
         for i, b0, _, slope in lines:
             if slope > 0.0:

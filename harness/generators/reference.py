@@ -184,17 +184,16 @@ class PlainAdaptive:
             lo, hi = self.tau_min[i], self.tau_max[i]
             keep = spec.RESERVE * (hi - lo)
             r, m = self.r[i], (self.m[i] if self.m is not None else 0.0)  # no braking line until m_i is known
-            toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
             end_x = min(end_x, max(self.hold_end(i, d), 0.0))
+            if abs(m) < spec.M_MIN * (hi - lo):
+                continue
+            toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
+            swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
+            room = hi - keep - r if toward_hi else r - lo - keep
             if self.drift is not None:
                 shrink = d * self.drift[i] if toward_hi else -d * self.drift[i]
             else:  # the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR of the range at least
-                room = hi - keep - r if toward_hi else r - lo - keep
                 shrink = max(room / spec.X_PRIOR, spec.DRIFT_PRIOR * (hi - lo))
-            if abs(m) < spec.M_MIN * (hi - lo):
-                continue
-            swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
-            room = hi - keep - r if toward_hi else r - lo - keep
             room_swing = hi - swing - r if toward_hi else r - lo - swing
             braking.append((room / abs(m), room_swing / abs(m), shrink / abs(m)))
         # where the path can still stop: to the reserve; how hard it brakes there: to the swing
