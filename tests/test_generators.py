@@ -196,6 +196,28 @@ def test_the_slope_fit_takes_the_drift_out() -> None:
     assert alone.m is not None and alone.m[0] > m[0] + 0.2 * abs(m[0])  # joint 1's slope read ~20 % too flat
 
 
+def test_the_drift_fit_takes_the_velocity_terms_out() -> None:
+    """r_i = r0_i + b_i s + c_i sd (the holding effort's drift b_i, the velocity terms c_i sd) along a path that
+    speeds up from rest and then swings its speed: a fit of r_i on s alone reads c_i dsd/ds as drift (joint 1's
+    drift below half its true value while the path speeds up); fitted on s and sd together it gives b_i and c_i
+    (exact for this model) once the two have moved apart."""
+    g = gen("adaptive")
+    b, c, r0 = (560.0, -600.0, 400.0), (-110.0, 50.0, 20.0), (864.0, 1349.0, 245.0)
+    s = sd = 0.0
+    plain = []
+    for k in range(400):
+        x = 1.5 if k < 200 else 6.0 * math.cos(2.0 * math.pi * (k - 200) / 100)
+        sd += x * H
+        s += sd * H
+        g.state.s, g.state.sd = s, sd
+        g._measure_drift([r0[i] + b[i] * s + c[i] * sd for i in range(3)])
+        if g._drift is not None:
+            plain.append(g._drift[0])
+    assert g._drift_held == pytest.approx(b, rel=1e-6)
+    assert g._speed_share == pytest.approx(c, rel=1e-6)
+    assert max(plain) < 0.9 * b[0] and min(plain) < 0.0  # on s alone: too flat throughout, at first of the wrong sign
+
+
 # -- the default rule: edges, and the fast rule against its plain version ----------------------------------------
 def edge_scenario(target: float, mode: str = "move", duration: float = 1.5):
     """A Move (or other primitive) from q = (1.0, 0.75, 0.5708) at s_bar = 1, stick ramped to full in 50 ms and

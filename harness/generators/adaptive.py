@@ -22,18 +22,18 @@ on that side, less a reserve for the loops' own transients, allows D_i = room_i 
 room changes at the rate r_i drifts along s (the holding torque grows as the arm reaches out).  With both, the
 rule knows ahead of time how far it can still go and stop:
 
-1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x),
-   linear in x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path; until it is known
-   each joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at
-   least).  The end ahead moves in to the first x where D(x) falls to D_MIN or a holding effort reaches its
-   reserve (RESERVE of the range short of the bound), and the braking
-   envelope plans with KAPPA of the mean over the way there (the trapezoid, exact for a linear D) of the
-   deceleration each joint can give with room kept for the loops' swings (SWING, SWING_ACC):
-   sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The holding
-   ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) they alone are
-   planned, both ways, from the efforts then, so the path cannot creep past them; and once the braking is planned
-   the path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.  A path that stands
-   at a planned end, or is held near rest by a saturated joint, reports it as its edge.
+1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x), linear in x
+   per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path, once on s alone and once with r_i's
+   velocity terms fitted alongside on sd, and each joint plans with the reading that ends sooner; until it is known each
+   joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at least).  The
+   end ahead moves in to the first x where D(x) falls to D_MIN or a holding effort reaches its reserve (RESERVE of the
+   range short of the bound), and the braking envelope plans with KAPPA of the mean over the way there (the trapezoid,
+   exact for a linear D) of the deceleration each joint can give with room kept for the loops' swings (SWING,
+   SWING_ACC): sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The
+   holding ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) they alone are
+   planned, both ways, from the efforts then, so the path cannot creep past them; and once the braking is planned the
+   path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.  A path that stands at a
+   planned end, or is held near rest by a saturated joint, reports it as its edge.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
@@ -78,6 +78,7 @@ __all__ = [
     "RESERVE",
     "REST_WEIGHT",
     "SETTLE_SAMPLES",
+    "SPEED_APART",
     "SWING",
     "SWING_ACC",
     "T_EFFORT",
@@ -132,6 +133,9 @@ DRIFT_SPREAD = 3e-3
 """Least spread (standard deviation of s, m or rad) of the samples in the memory for the drift to be fitted: the
 drift is known after ~10 mm of path (acceptance case 458: at s = 0.010), inside the window DRIFT_PRIOR leaves a
 joint that holds 96 % of its bound (6 mm, the first value, needed ~20 mm)."""
+SPEED_APART = 0.1
+"""How far apart s and sd must move over the drift fit's memory for the two to be fitted together: the least
+1 - corr(s, sd)^2 (at a steady path acceleration sd^2 grows linearly with s)."""
 X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
 ACC_PER_BRAKE = 2.0
@@ -211,7 +215,9 @@ class Margins:
             # 111 kg accelerating from rest at a constant x) it bent joint 1's slope from -180 to -112 N m s^2/m
             # while the true one grew to -250, and took the drift out of r_i, so the drift fit read ~0 instead of
             # 2300 N m/m.  The measured drift's share, d r_i/ds cov(x, s), is taken out of cov(x, y_i) (one step of
-            # backfitting the two fits against each other).
+            # backfitting the two fits against each other).  The drift used is the one fitted with the velocity
+            # terms (the holding effort's own): with the drift on s alone acceptance cases 97 and 193 (Slides at
+            # 128 and 88 kg) fell.
             c = self.wxs / self.w - mean_x * self.ws / self.w
             g = drift or (0.0, 0.0, 0.0)
             self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * c) / var for i in range(3)]
@@ -245,12 +251,16 @@ class Adaptive(EdgeAware):
         self._count = self._period  # steps to the next sample
         self._started = self._learning = False
         self._sd_sampled = 0.0
-        # Moments of the drift fit: weight, s, s^2, r_i, s r_i (decaying with the distance travelled).
-        self._dw = self._ds = self._dss = 0.0
+        # Moments of the drift fit: weight, s, s^2, sd, sd^2, s sd, r_i, s r_i, sd r_i (decaying with the distance
+        # travelled).
+        self._dw = self._ds = self._dss = self._dv = self._dvv = self._dsv = 0.0
         self._dr = [0.0, 0.0, 0.0]
         self._dsr = [0.0, 0.0, 0.0]
+        self._dvr = [0.0, 0.0, 0.0]
         self._s_last = 0.0
-        self._drift: list[float] | None = None
+        self._drift: list[float] | None = None  # d r_i / ds fitted on s alone
+        self._drift_held: list[float] | None = None  # d r_i / ds fitted with r_i's change with sd
+        self._speed_share = [0.0, 0.0, 0.0]  # d r_i / d sd, the last one the samples could tell apart from the drift
         self._planned: tuple[float, tuple[str, int]] | None = None
         self._at_edge: tuple[float, tuple[str, int]] | None = None
 
@@ -268,7 +278,7 @@ class Adaptive(EdgeAware):
         if est.m is None and sd == 0.0 and self._sd_sampled == 0.0:
             est.start(tau, self.state.s)  # still at the rest it starts from: the latest holding efforts are that rest
         else:
-            est.update(x, tau, self.state.s, self._drift)
+            est.update(x, tau, self.state.s, self._drift_held or self._drift)
         self._sd_sampled = sd
         self._count = n
         self._measure_drift(est.r)
@@ -287,26 +297,46 @@ class Adaptive(EdgeAware):
             self._at_edge = None
 
     def _measure_drift(self, r: list[float] | None) -> None:
-        """d r_i / ds by least squares of r_i on s over the last DRIFT_DS of path (None until the samples spread
-        over DRIFT_SPREAD)."""
+        """d r_i / ds over the last DRIFT_DS of path (None until the samples spread over DRIFT_SPREAD), two ways:
+        by least squares of r_i on s alone, and of r_i on s and sd together (r_i carries the velocity terms,
+        friction, centrifugal and Coriolis, as well as the holding effort, and while the path speeds up along s a
+        fit on s alone reads their growth as drift).  Where s and sd move together too closely to be told apart
+        (SPEED_APART) the second keeps the last d r_i / d sd and fits the drift on s alone to r_i less that share.
+        :meth:`_reading` says which of the two the plan uses."""
         if r is None:
             return
-        s = self.state.s
+        s, v = self.state.s, self.state.sd
         f = math.exp(-abs(s - self._s_last) / DRIFT_DS)
         self._s_last = s
         self._dw = f * self._dw + 1.0
         self._ds = f * self._ds + s
         self._dss = f * self._dss + s * s
+        self._dv = f * self._dv + v
+        self._dvv = f * self._dvv + v * v
+        self._dsv = f * self._dsv + s * v
         for i in range(3):
             self._dr[i] = f * self._dr[i] + r[i]
             self._dsr[i] = f * self._dsr[i] + s * r[i]
+            self._dvr[i] = f * self._dvr[i] + v * r[i]
         w = self._dw
-        mean_s = self._ds / w
+        mean_s, mean_v = self._ds / w, self._dv / w
         var = self._dss / w - mean_s * mean_s
-        if var >= DRIFT_SPREAD * DRIFT_SPREAD:
-            self._drift = [(self._dsr[i] / w - mean_s * self._dr[i] / w) / var for i in range(3)]
+        if var < DRIFT_SPREAD * DRIFT_SPREAD:
+            return
+        var_v = self._dvv / w - mean_v * mean_v
+        cov = self._dsv / w - mean_s * mean_v
+        det = var * var_v - cov * cov
+        cov_s = [self._dsr[i] / w - mean_s * self._dr[i] / w for i in range(3)]
+        self._drift = [cov_s[i] / var for i in range(3)]
+        if var_v > 0.0 and det >= SPEED_APART * var * var_v:
+            cov_v = [self._dvr[i] / w - mean_v * self._dr[i] / w for i in range(3)]
+            self._drift_held = [(var_v * cov_s[i] - cov * cov_v[i]) / det for i in range(3)]
+            self._speed_share = [(var * cov_v[i] - cov * cov_s[i]) / det for i in range(3)]
+        else:
+            c = self._speed_share
+            self._drift_held = [(cov_s[i] - c[i] * cov) / var for i in range(3)]
 
-    def _hold_end(self, i: int, d: float, r: float, drift: list[float] | None) -> float:
+    def _hold_end(self, i: int, d: float, r: float, drift: float | None) -> float:
         """How far (path units, in direction d) joint i's effort r can drift before it reaches its bound less the
         reserve: along the measured drift, or until it is measured the worst it may be, toward the nearer bound at
         DRIFT_PRIOR of the range per unit path and within X_PRIOR (negative: already past it)."""
@@ -314,12 +344,32 @@ class Adaptive(EdgeAware):
         keep = RESERVE * (hi - lo)
         if drift is None:
             return min(X_PRIOR, min(hi - keep - r, r - lo - keep) / (DRIFT_PRIOR * (hi - lo)))
-        g = d * drift[i]
+        g = d * drift
         if g > 0.0:
             return (hi - keep - r) / g
         if g < 0.0:
             return (r - lo - keep) / -g
         return math.inf
+
+    def _reading(self, i: int, d: float, r: float, sd: float) -> tuple[float, float | None, float]:
+        """Joint i's holding effort here, its drift and its holding end in direction d, from the reading of the
+        drift fit (:meth:`_measure_drift`) that ends the path sooner: the effort r as it is with the drift on s
+        alone, or r less its velocity terms with the drift fitted with them.  The second is right once s and sd
+        have been told apart: on acceptance case 251 (a Slide at 130 kg) joint 1's effort fell 35 N m short of
+        its holding effort at sd = 0.4 rad/s and the fit on s alone read the drift as 265 N m/rad where the
+        holding effort's is 560; the arm fell.  But it is no surer than the samples it is fitted to: on case 85
+        the loops' transients at the start read as a speed share of 1000 N m s/m and a drift of the wrong sign,
+        and the arm fell there instead.  Which is which the rule cannot tell, so it takes the nearer end."""
+        drift = self._drift
+        g = drift[i] if drift is not None else None
+        end = self._hold_end(i, d, r, g)
+        held = self._drift_held
+        if held is not None:
+            r_held = r - self._speed_share[i] * sd
+            end_held = self._hold_end(i, d, r_held, held[i])
+            if end_held < end:
+                return r_held, held[i], end_held
+        return r, g, end
 
     def _set_end(self, end: float, d: float, why: tuple[str, int]) -> None:
         """The end the path brakes to in direction d, and why (for :attr:`edge`: the nearer of the two stays)."""
@@ -335,7 +385,7 @@ class Adaptive(EdgeAware):
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
         sd = self.state.sd
-        m_fit, r_fit, drift = est.m, est.r, self._drift
+        m_fit, r_fit = est.m, est.r
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
         away = A_PROBE if m_fit is None else a_rate
         up = away if sd >= 0.0 else a_rate
@@ -354,7 +404,7 @@ class Adaptive(EdgeAware):
             for d in (1.0, -1.0):
                 base = self._base_hi if d > 0.0 else self._base_lo
                 reach = d * (base - s) if math.isfinite(base) else math.inf
-                end_x, i = min((self._hold_end(j, d, r_fit[j], drift), j) for j in range(3))
+                end_x, i = min((self._reading(j, d, r_fit[j], sd)[2], j) for j in range(3))
                 if 0.0 < reach and end_x < reach:
                     self._set_end(s + d * max(end_x, 0.0), d, (_HOLD, i))
             self.set_rates(down, up, a, a)
@@ -366,7 +416,9 @@ class Adaptive(EdgeAware):
             self.set_rates(down, up, a, a)
             return
         end_x, why = reach, (0, 0)
-        lines = []  # per joint (i, D_i(0) to the reserve, D_i(0) to the swing, dD_i/dx)
+        # Per joint (i, D_i to the reserve, D_i now to the swing, D_i to the swing, dD_i/dx): the deceleration a
+        # joint gives as the path stops is judged from its holding effort, the one it gives now from its effort now.
+        lines = []
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             span = hi - lo
@@ -374,8 +426,8 @@ class Adaptive(EdgeAware):
             # Until the slopes are learned the holding ends still count (they need r_i alone); the braking lines
             # wait for m_i.  A Slide on a slow stick ramp (acceptance case 64, 117 kg) never learned them, was never
             # planned, and ran on past where joint 1 could hold the arm.
-            r, m = r_fit[i], (m_fit[i] if m_fit is not None else 0.0)
-            end_hold = self._hold_end(i, d, r, drift)
+            r, g, end_hold = self._reading(i, d, r_fit[i], sd)
+            m = m_fit[i] if m_fit is not None else 0.0
             if end_hold < end_x:
                 end_x, why = max(end_hold, 0.0), (_HOLD, i)
             if abs(m) < M_MIN * span:
@@ -384,23 +436,24 @@ class Adaptive(EdgeAware):
             # still stop is judged to the reserve; how hard it plans to brake, to the swing.
             swing = max(keep, min(SWING * span, SWING_ACC * abs(m)))
             if -d * m > 0.0:
-                room, room_swing = hi - keep - r, hi - swing - r
+                room, room_swing, room_now = hi - keep - r, hi - swing - r, hi - swing - r_fit[i]
             else:
-                room, room_swing = r - lo - keep, r - lo - swing
-            if drift is not None:  # the braking room shrinks as r_i drifts toward that side
-                shrink = d * drift[i] if -d * m > 0.0 else -d * drift[i]
+                room, room_swing, room_now = r - lo - keep, r - lo - swing, r_fit[i] - lo - swing
+            if g is not None:  # the braking room shrinks as r_i drifts toward that side
+                shrink = d * g if -d * m > 0.0 else -d * g
             else:  # not measured yet: the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR at least
                 shrink = max(room / X_PRIOR, DRIFT_PRIOR * span)
-            lines.append((i, room / abs(m), room_swing / abs(m), shrink / abs(m)))
-        for i, b0, _, slope in lines:
+            k = 1.0 / abs(m)
+            lines.append((i, room * k, room_now * k, room_swing * k, shrink * k))
+        for i, b0, _, _, slope in lines:
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
                 if x_min < end_x:
                     end_x, why = max(x_min, 0.0), (_BRAKE, i)
         d0 = d1 = math.inf
-        for _, _, c0, slope in lines:
-            if c0 < d0:
-                d0 = c0
+        for _, _, now, c0, slope in lines:
+            if now < d0:
+                d0 = now
             b1 = c0 - slope * end_x
             if b1 < d1:
                 d1 = b1

@@ -8,9 +8,11 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
    m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
-   restarts the fit from that rest instead), then the drift d r_i / ds, then the plan: the acceleration away from
-   rest each way (A_PROBE until the slopes are known, then A_RATE; toward rest A_RATE); near rest the holding ends
-   both ways; else the end ahead, the deceleration toward it, and the speed-up held to ACC_PER_BRAKE times it;
+   restarts the fit from that rest instead), then the drift d r_i / ds (fitted with r_i's change with sd where s
+   and sd can be told apart), then the plan from the holding efforts r_i less their velocity terms: the
+   acceleration away from rest each way (A_PROBE until the slopes are known, then A_RATE; toward rest A_RATE);
+   near rest the holding ends both ways; else the end ahead, the deceleration toward it, and the speed-up held to
+   ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -79,11 +81,14 @@ class PlainAdaptive:
         self.r: list[float] | None = None
         self.x_last = 0.0
         self.quiet = 0
-        self.dw = self.ds = self.dss = 0.0
+        self.dw = self.ds = self.dss = self.dv = self.dvv = self.dsv = 0.0
         self.dr = [0.0, 0.0, 0.0]
         self.dsr = [0.0, 0.0, 0.0]
+        self.dvr = [0.0, 0.0, 0.0]
         self.s_last = 0.0
-        self.drift: list[float] | None = None
+        self.drift: list[float] | None = None  # on s alone
+        self.drift_held: list[float] | None = None  # on s and sd together
+        self.speed_share = [0.0, 0.0, 0.0]
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
@@ -117,7 +122,7 @@ class PlainAdaptive:
         if var >= spec.VAR_MIN:
             # the slope of y_i on x with the measured drift's share d r_i/ds cov(x, s) taken out
             cov_xs = self.wxs / self.w - mean_x * self.ws / self.w
-            g = self.drift or [0.0, 0.0, 0.0]
+            g = self.drift_held or self.drift or [0.0, 0.0, 0.0]
             self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * cov_xs) / var for i in range(3)]
 
     def sample(self, y: Triple) -> None:
@@ -127,30 +132,59 @@ class PlainAdaptive:
         else:
             self.fit(x, y)
         self.sd_sampled = self.sd
-        # the drift of r_i along s
-        f = math.exp(-abs(self.s - self.s_last) / spec.DRIFT_DS)
-        self.s_last = self.s
+        # the drift of r_i along s: on s alone, and fitted together with r_i's change with sd where the two can be
+        # told apart (else with the last such change kept)
+        s, v = self.s, self.sd
+        f = math.exp(-abs(s - self.s_last) / spec.DRIFT_DS)
+        self.s_last = s
         self.dw = f * self.dw + 1.0
-        self.ds = f * self.ds + self.s
-        self.dss = f * self.dss + self.s * self.s
+        self.ds = f * self.ds + s
+        self.dss = f * self.dss + s * s
+        self.dv = f * self.dv + v
+        self.dvv = f * self.dvv + v * v
+        self.dsv = f * self.dsv + s * v
         self.dr = [f * self.dr[i] + self.r[i] for i in range(3)]
-        self.dsr = [f * self.dsr[i] + self.s * self.r[i] for i in range(3)]
-        mean_s = self.ds / self.dw
-        var = self.dss / self.dw - mean_s * mean_s
+        self.dsr = [f * self.dsr[i] + s * self.r[i] for i in range(3)]
+        self.dvr = [f * self.dvr[i] + v * self.r[i] for i in range(3)]
+        w = self.dw
+        mean_s, mean_v = self.ds / w, self.dv / w
+        var = self.dss / w - mean_s * mean_s
         if var >= spec.DRIFT_SPREAD * spec.DRIFT_SPREAD:
-            self.drift = [(self.dsr[i] / self.dw - mean_s * self.dr[i] / self.dw) / var for i in range(3)]
+            var_v = self.dvv / w - mean_v * mean_v
+            cov = self.dsv / w - mean_s * mean_v
+            det = var * var_v - cov * cov
+            cov_s = [self.dsr[i] / w - mean_s * self.dr[i] / w for i in range(3)]
+            self.drift = [cov_s[i] / var for i in range(3)]
+            if var_v > 0.0 and det >= spec.SPEED_APART * var * var_v:
+                cov_v = [self.dvr[i] / w - mean_v * self.dr[i] / w for i in range(3)]
+                self.drift_held = [(var_v * cov_s[i] - cov * cov_v[i]) / det for i in range(3)]
+                self.speed_share = [(var * cov_v[i] - cov * cov_s[i]) / det for i in range(3)]
+            else:
+                self.drift_held = [(cov_s[i] - self.speed_share[i] * cov) / var for i in range(3)]
         self.plan()
 
-    def hold_end(self, i: int, d: float) -> float:
-        """How far joint i's effort may drift in direction d before it is RESERVE short of a bound: along the
-        measured drift, or (not measured yet) toward the nearer bound at DRIFT_PRIOR of the range per unit path,
-        within X_PRIOR."""
+    def hold_end(self, i: int, d: float, r: float, drift: float | None) -> float:
+        """How far joint i's effort r may drift in direction d before it is RESERVE short of a bound: along the
+        drift, or (not measured yet) toward the nearer bound at DRIFT_PRIOR of the range per unit path, within
+        X_PRIOR."""
         lo, hi = self.tau_min[i], self.tau_max[i]
-        keep, r = spec.RESERVE * (hi - lo), self.r[i]
-        if self.drift is None:
+        keep = spec.RESERVE * (hi - lo)
+        if drift is None:
             return min(spec.X_PRIOR, min(hi - keep - r, r - lo - keep) / (spec.DRIFT_PRIOR * (hi - lo)))
-        g = d * self.drift[i]
+        g = d * drift
         return (hi - keep - r) / g if g > 0.0 else (r - lo - keep) / -g if g < 0.0 else math.inf
+
+    def reading(self, i: int, d: float) -> tuple[float, float | None, float]:
+        """Joint i's (holding effort, drift, holding end in direction d): of the effort now with the drift on s
+        alone and the effort less its velocity terms with the drift fitted with them, the one that ends sooner."""
+        r = self.r[i]
+        g = self.drift[i] if self.drift is not None else None
+        plain = (r, g, self.hold_end(i, d, r, g))
+        if self.drift_held is None:
+            return plain
+        r_held = r - self.speed_share[i] * self.sd
+        held = (r_held, self.drift_held[i], self.hold_end(i, d, r_held, self.drift_held[i]))
+        return held if held[2] < plain[2] else plain
 
     def plan(self) -> None:
         self.brake_up = self.brake_down = A_BRAKE
@@ -166,7 +200,7 @@ class PlainAdaptive:
             for d in (1.0, -1.0):
                 base = self.base_hi if d > 0.0 else self.base_lo
                 reach = d * (base - self.s) if math.isfinite(base) else math.inf
-                end_x = min(self.hold_end(i, d) for i in range(3))
+                end_x = min(self.reading(i, d)[2] for i in range(3))
                 if 0.0 < reach and end_x < reach:
                     if d > 0.0:
                         self.hi_end = self.s + d * max(end_x, 0.0)
@@ -183,25 +217,29 @@ class PlainAdaptive:
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             keep = spec.RESERVE * (hi - lo)
-            r, m = self.r[i], (self.m[i] if self.m is not None else 0.0)  # no braking line until m_i is known
-            end_x = min(end_x, max(self.hold_end(i, d), 0.0))
+            r, drift, end_hold = self.reading(i, d)
+            m = self.m[i] if self.m is not None else 0.0  # no braking line until m_i is known
+            end_x = min(end_x, max(end_hold, 0.0))
             if abs(m) < spec.M_MIN * (hi - lo):
                 continue
             toward_hi = -d * m > 0.0  # braking at D moves tau_i by -d m_i D
             swing = max(keep, min(spec.SWING * (hi - lo), spec.SWING_ACC * abs(m)))
             room = hi - keep - r if toward_hi else r - lo - keep
-            if self.drift is not None:
-                shrink = d * self.drift[i] if toward_hi else -d * self.drift[i]
+            if drift is not None:
+                shrink = d * drift if toward_hi else -d * drift
             else:  # the braking room gone within X_PRIOR, shrinking at DRIFT_PRIOR of the range at least
                 shrink = max(room / spec.X_PRIOR, spec.DRIFT_PRIOR * (hi - lo))
             room_swing = hi - swing - r if toward_hi else r - lo - swing
-            braking.append((room / abs(m), room_swing / abs(m), shrink / abs(m)))
-        # where the path can still stop: to the reserve; how hard it brakes there: to the swing
-        for b0, _, slope in braking:
+            room_now = hi - swing - self.r[i] if toward_hi else self.r[i] - lo - swing  # velocity terms included
+            k = 1.0 / abs(m)
+            braking.append((room * k, room_now * k, room_swing * k, shrink * k))
+        # where the path can still stop: to the reserve, from the holding effort; how hard it brakes: to the swing,
+        # from the effort now at the start and the holding effort at the end
+        for b0, _, _, slope in braking:
             if slope > 0.0:
                 end_x = min(end_x, max((b0 - spec.D_MIN) / slope, 0.0))
-        d0 = min([c0 for _, c0, _ in braking] + [math.inf])
-        d1 = min([c0 - slope * end_x for _, c0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
+        d0 = min([now for _, now, _, _ in braking] + [math.inf])
+        d1 = min([c0 - slope * end_x for _, _, c0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
         brake = min(A_BRAKE, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
         if end_x < reach:
             if d > 0.0:
