@@ -62,11 +62,13 @@ def test_nominal_saturates_inside_ranges_and_leaves_path(name: str) -> None:
 @pytest.mark.parametrize("rule", ["repaired", "edge", "adaptive"])
 @pytest.mark.parametrize("name", SMOOTH)
 def test_repaired_on_path_reaches_target_at_rest(name: str, rule: str) -> None:
-    """The repaired rule, the edge rule and the default (adaptive) alike."""
+    """The repaired rule, the edge rule and the default (adaptive) alike (the default holds its path accelerations
+    to what the loops' swing leaves each joint, so on move and slide it no longer reaches a bound)."""
     rec = run(name, rule)
     target = scenario(name).target(0)
     assert target is not None
-    assert rec.data[:, -3:].any()  # the repaired rule runs with a saturated joint too
+    if rule != "adaptive":
+        assert rec.data[:, -3:].any()  # the repaired rule runs with a saturated joint too
     assert range_margin(name, rec) > RANGE_MARGIN
     assert rec.deviation.max() < ON_PATH
     assert rec["s"][-1] == pytest.approx(target, abs=5e-4)

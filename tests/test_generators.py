@@ -294,7 +294,48 @@ def test_default_rule_stops_short_of_the_holding_edge_and_says_so() -> None:
     assert 0.0 < v.edge_s < 0.05
 
 
-@pytest.mark.parametrize("name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold"])
+def tilt_scenario():
+    """Acceptance case 410: Move -0.34 m at s_bar = 0.68 m/s, 111 kg, the stick ramped to full over 0.44 s, held
+    and released, from q = (0.848, 0.831, 1.211), where joint 3 holds 370 of its 412 N m bound: the arm's
+    acceleration drags joint 3 ahead of the path at its bound and the panel tilts (joint 2 leaves its range after
+    -0.17 m)."""
+    from harness.scenario import Scenario
+
+    return Scenario.from_dict(
+        {
+            "name": "move_tilt", "duration": 4.388, "step": 5e-5,
+            "start": {"q": [0.8480630018712182, 0.8305677133448469, 1.2110105670293771]},
+            "parameters": {"m_payload": 110.64316444213073, "h_int": 5e-5},
+            "joystick": {"s_bar": {"move": 0.6837432905906534},
+                         "profile": {"kind": "piecewise_linear", "mode": "move",
+                                     "points": [[0.0, 0.0], [0.4418, -1.0], [2.9457, -1.0], [3.3875, 0.0]]}},
+            "target": {"s": [-0.34276831355770226]},
+        },
+        ".",
+        source="move_tilt",
+    )  # fmt: skip
+
+
+def test_default_rule_keeps_the_loops_swing_off_a_wrist_at_its_bound() -> None:
+    """Acceptance case 410: under the edge rule joint 3 sits at its bound 90 % of the run and the arm runs away;
+    the default, its path accelerations scaled to the swing it measured, saturates joint 3 less than 5 % of the
+    time and stops on the path at the kinematic edge."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = tilt_scenario()
+    rec = run_scenario(scenario, rule="edge")
+    assert judge(rec, scenario).runaway and rec["sat3"].mean() > 0.5
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.stopped_at_edge and "joint 2" in v.edge
+    assert rec["sat3"].mean() < 0.05
+
+
+@pytest.mark.parametrize(
+    "name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt"]
+)
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
     run's q, qd, the saturation flags the FMU reported after the step before and the efforts applied over it)."""
@@ -305,12 +346,13 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     from harness.scenario import Scenario, shipped
 
     assert DEFAULT_GENERATOR == "adaptive"
-    scenarios = {"move_edge": lambda: edge_scenario(-0.1), "move_hold": hold_scenario}
+    scenarios = {"move_edge": lambda: edge_scenario(-0.1), "move_hold": hold_scenario, "move_tilt": tilt_scenario}
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
     # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end;
-    # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does).
-    assert name in ("move_edge", "slide") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+    # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does;
+    # case 120, move_hold, no longer since the path accelerations are held to the swing, move_tilt does).
+    assert name in ("move_edge", "slide", "move_hold") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)
     sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]

@@ -25,9 +25,10 @@ Run = tuple[Recording, ModelDescription]
 
 @pytest.fixture(scope="module")
 def move() -> Run:
-    """The shipped Move, in which joint 1 saturates while braking at the target (0.58-0.62 s under the default
-    rule), and its model description."""
-    scenario = Scenario.load(shipped("move"))
+    """The shipped abrupt Move (stick on, released, reversed, released), in which joint 1 saturates under the
+    default rule, and its model description (the smooth move.toml no longer saturates: the default holds its path
+    accelerations to what the loops' swing leaves each joint)."""
+    scenario = Scenario.load(shipped("move_abrupt"))
     return run_scenario(scenario), scenario.resolved_model_description()
 
 
@@ -120,7 +121,7 @@ def test_effort_is_relative_to_its_bound_and_saturation_is_shaded(move: Run, mov
     p = start_values(md)
     ax = _axis(move_fig, "applied effort")
     sat = rec["sat1"] == 1.0
-    assert sat.any(), "joint 1 should saturate on the shipped Move"
+    assert sat.any(), "joint 1 should saturate on the shipped abrupt Move"
     (rel,) = [ln for ln in ax.get_lines() if ln.get_label() == "tau1 / bound"]
     y = np.asarray(rel.get_ydata())
     np.testing.assert_allclose(y[rec["tau1"] >= 0], (rec["tau1"] / p["tau_max[1]"])[rec["tau1"] >= 0])

@@ -45,14 +45,17 @@ def test_a_target_beyond_the_joint_range_is_not_reachable(lift: Scenario) -> Non
 
 def test_time_to_target_is_measured_on_the_tool(lift: Scenario) -> None:
     """The time to target counts from the first stick deflection to the row from which the tool stays within
-    1.5 mm of beta(s_target) and at rest: the same run started 0.2 s later reports the same time."""
+    1.5 mm of beta(s_target) and at rest: the same run started 0.2 s later reports the same time.  Run under the
+    edge rule, whose path accelerations are fixed: the default scales its own by the efforts it finds at rest,
+    and the arm's efforts 0.2 s after the start differ from those at the start by a fraction of a N m, which moves
+    the default's time on lift.toml by 13 ms (0.855 and 0.868 s)."""
     from harness.joystick import Joystick, Ramp
 
     late = lift.with_overrides(
         duration=1.2,
         joystick=Joystick(Ramp(mode="lift", t_start=0.2, t_end=0.5, alpha_end=1.0), lift.joystick.s_bar),
     )
-    a, b = judge(run_scenario(lift), lift), judge(run_scenario(late), late)
+    a, b = judge(run_scenario(lift, rule="edge"), lift), judge(run_scenario(late, rule="edge"), late)
     assert b.time_to_target == pytest.approx(a.time_to_target, abs=2 * lift.step)
 
 

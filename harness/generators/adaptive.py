@@ -52,6 +52,16 @@ rule knows ahead of time how far it can still go and stop:
    point where joint 1 could hold the arm.
 6. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
    saturated joint, bumpless speed, braking at 2 m/s^2).  It is no faster than the edge rule; it is safer.
+7. **Path accelerations within the loops' swing.**  Each change of the path acceleration makes the loops swing the
+   efforts about their new level while they settle, further the larger the change.  The rule measures that swing
+   per joint (the farthest tau_i - m_i sdd got from where it settled after each change, per unit of the change,
+   the largest seen), and near rest scales every path acceleration it uses (speeding up, slowing down, braking)
+   so that a change of the edge rule's A_RATE, so scaled, swings no effort past its reserve: the share is the
+   least (room_i - reserve_i) / (swing_i A_RATE), between TIGHT_MIN and 1.  Until a swing is measured, it is
+   judged from the room alone (TIGHT_ROOM).  A joint saturated this way is not always lagging behind the path
+   (where eq. 6 lets it set the path safely): a wrist joint 3 holding 95 % of its bound under the panel's weight
+   is dragged ahead by the arm's acceleration, the panel tilts and the tool leaves the path (acceptance case 102,
+   a Move at 113 kg: 565 mm).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -81,6 +91,9 @@ __all__ = [
     "SPEED_APART",
     "SWING",
     "SWING_ACC",
+    "SWING_STEP",
+    "TIGHT_MIN",
+    "TIGHT_ROOM",
     "T_EFFORT",
     "T_SLOPE",
     "VAR_MIN",
@@ -136,6 +149,15 @@ joint that holds 96 % of its bound (6 mm, the first value, needed ~20 mm)."""
 SPEED_APART = 0.1
 """How far apart s and sd must move over the drift fit's memory for the two to be fitted together: the least
 1 - corr(s, sd)^2 (at a steady path acceleration sd^2 grows linearly with s)."""
+SWING_STEP = 0.05
+"""A change of the path acceleration between two samples (units of s per s^2) after which the rule measures how far
+the efforts swing while the loops settle (SETTLE_SAMPLES)."""
+TIGHT_ROOM = 0.3
+"""Until a swing has been measured, the share of the path accelerations the rule uses grows from TIGHT_MIN, for a
+joint with RESERVE of its range left to its nearer bound, to 1 at RESERVE + TIGHT_ROOM (the start: a joint holding
+95 % of its bound has ~2 % of its range left)."""
+TIGHT_MIN = 0.05
+"""The least share of the path accelerations the rule uses (0.1 m/s^2 of the edge rule's 2)."""
 X_PRIOR = 0.1
 """Until the drift is known, each joint's braking room is assumed to run out this far ahead (m or rad)."""
 ACC_PER_BRAKE = 2.0
@@ -172,6 +194,13 @@ class Margins:
         self.r: list[float] | None = None
         self.x_last = 0.0
         self.quiet = 0
+        # The loops' swing: per joint the farthest y_i - m_i x got from where it settled after a change of x, per
+        # unit of that change, the largest seen (None until one has been seen).
+        self.swing: list[float] | None = None
+        self.var_min = VAR_MIN  # the least variance of x for the slope fit; the rule scales it with its rates
+        self._window = 0
+        self._step = 0.0
+        self._seen: list[list[float]] = []
 
     def start(self, y: Sequence[float], s: float) -> None:
         """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry) and path
@@ -190,6 +219,17 @@ class Margins:
         now = [y[i] - m[i] * x for i in range(3)]
         k = self.smooth
         self.r = [self.r[i] + k * (now[i] - self.r[i]) for i in range(3)] if self.r is not None else now
+        step = abs(x - self.x_last)
+        if step > SWING_STEP:
+            if self._window == 0 or step > self._step:
+                self._step, self._seen = step, []
+            self._window = SETTLE_SAMPLES
+        if self._window > 0:
+            self._seen.append(now)
+            self._window -= 1
+            if self._window == 0:
+                seen = [max(abs(v[i] - now[i]) for v in self._seen) / self._step for i in range(3)]
+                self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
         # The loops take ~30 ms to settle after the path acceleration changes (the efforts swing +-50 N m while
         # they do); samples from that time would bend the slope fit, so it skips them.
         if abs(x - self.x_last) > X_STEP:
@@ -209,7 +249,7 @@ class Margins:
             self.wxy[i] = f * self.wxy[i] + x * y[i]
         mean_x = self.wx / self.w
         var = self.wxx / self.w - mean_x * mean_x
-        if var >= VAR_MIN:
+        if var >= self.var_min:
             # The efforts drift along s while the path speeds up (the holding effort grows as the arm reaches out),
             # and s grows with x: a fit of y on x alone reads that drift as slope.  On acceptance case 81 (a Move at
             # 111 kg accelerating from rest at a constant x) it bent joint 1's slope from -180 to -112 N m s^2/m
@@ -263,6 +303,7 @@ class Adaptive(EdgeAware):
         self._speed_share = [0.0, 0.0, 0.0]  # d r_i / d sd, the last one the samples could tell apart from the drift
         self._planned: tuple[float, tuple[str, int]] | None = None
         self._at_edge: tuple[float, tuple[str, int]] | None = None
+        self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
 
     def _learn(self, tau: Triple) -> None:
         """Once per BLOCK: a sample for the estimator (the path acceleration over the period and the effort applied
@@ -381,13 +422,41 @@ class Adaptive(EdgeAware):
         if self._planned is None or abs(end - s) < abs(self._planned[0] - s):
             self._planned = (end, why)
 
+    def _rate_share(self, r: list[float]) -> float:
+        """Step 7 of the module docstring: the share of the path accelerations that keeps the loops' swing within
+        the room each effort r_i has to its nearer bound (less the reserve)."""
+        swing = self.margins.swing
+        if swing is None:
+            tight = min(min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) / (self.tau_max[i] - self.tau_min[i])
+                        for i in range(3))  # fmt: skip
+            return min(1.0, max(TIGHT_MIN, (tight - RESERVE) / TIGHT_ROOM))
+        f = 1.0
+        for i in range(3):
+            lo, hi = self.tau_min[i], self.tau_max[i]
+            room = min(hi - r[i], r[i] - lo) - RESERVE * (hi - lo)
+            if swing[i] > 0.0:
+                f = min(f, room / (swing[i] * self.a_rate))
+        return max(TIGHT_MIN, f)
+
     def _plan(self, est: Margins) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
         sd = self.state.sd
         m_fit, r_fit = est.m, est.r
+        if r_fit is not None:
+            # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it
+            # (with the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
+            if abs(sd) < V_PLAN * self.s_bar:
+                self._share = self._rate_share(r_fit)
+            f = self._share
+            a, a_rate = f * a, f * a_rate
+            # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
+            # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
+            est.var_min = VAR_MIN * f * f
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
         away = A_PROBE if m_fit is None else a_rate
+        if r_fit is not None and m_fit is None:
+            away *= f
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
         if r_fit is None:

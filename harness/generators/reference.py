@@ -8,9 +8,11 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
    m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
-   restarts the fit from that rest instead), then the drift d r_i / ds (fitted with r_i's change with sd where s
-   and sd can be told apart), then the plan from the holding efforts r_i less their velocity terms: the
-   acceleration away from rest each way (A_PROBE until the slopes are known, then A_RATE; toward rest A_RATE);
+   restarts the fit from that rest instead) and the loops' swing after each change of the path acceleration, then
+   the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told apart), then the plan from the
+   holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
+   and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
+   are known, then A_RATE; toward rest A_RATE);
    near rest the holding ends both ways; else the end ahead, the deceleration toward it, and the speed-up held to
    ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
@@ -89,6 +91,12 @@ class PlainAdaptive:
         self.drift: list[float] | None = None  # on s alone
         self.drift_held: list[float] | None = None  # on s and sd together
         self.speed_share = [0.0, 0.0, 0.0]
+        self.swing: list[float] | None = None  # the loops' swing per unit change of x, the largest seen
+        self.window = 0  # samples left of the swing being watched
+        self.step_size = 0.0
+        self.seen: list[list[float]] = []
+        self.var_min = spec.VAR_MIN
+        self.share = 1.0  # of the path accelerations
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
@@ -102,7 +110,19 @@ class PlainAdaptive:
         """One sample (path acceleration x, efforts y) of the fit of m_i and r_i."""
         m = self.m or (0.0, 0.0, 0.0)
         assert self.r is not None
-        self.r = [self.r[i] + self.smooth * ((y[i] - m[i] * x) - self.r[i]) for i in range(3)]
+        now = [y[i] - m[i] * x for i in range(3)]
+        self.r = [self.r[i] + self.smooth * (now[i] - self.r[i]) for i in range(3)]
+        # the loops' swing: after a change of x, how far y_i - m_i x gets from where it settles, per unit change
+        if abs(x - self.x_last) > spec.SWING_STEP:
+            if self.window == 0 or abs(x - self.x_last) > self.step_size:
+                self.step_size, self.seen = abs(x - self.x_last), []
+            self.window = spec.SETTLE_SAMPLES
+        if self.window > 0:
+            self.seen.append(now)
+            self.window -= 1
+            if self.window == 0:
+                seen = [max(abs(v[i] - now[i]) for v in self.seen) / self.step_size for i in range(3)]
+                self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
         if abs(x - self.x_last) > spec.X_STEP:
             self.quiet = spec.SETTLE_SAMPLES
         self.x_last = x
@@ -119,7 +139,7 @@ class PlainAdaptive:
         self.wxy = [f * self.wxy[i] + x * y[i] for i in range(3)]
         mean_x = self.wx / self.w
         var = self.wxx / self.w - mean_x * mean_x
-        if var >= spec.VAR_MIN:
+        if var >= self.var_min:
             # the slope of y_i on x with the measured drift's share d r_i/ds cov(x, s) taken out
             cov_xs = self.wxs / self.w - mean_x * self.ws / self.w
             g = self.drift_held or self.drift or [0.0, 0.0, 0.0]
@@ -186,12 +206,38 @@ class PlainAdaptive:
         held = (r_held, self.drift_held[i], self.hold_end(i, d, r_held, self.drift_held[i]))
         return held if held[2] < plain[2] else plain
 
+    def rate_share(self) -> float:
+        """The share of the path accelerations: the least (room_i - reserve_i) / (swing_i A_RATE) over the joints
+        (room_i: from r_i to its nearer bound), or until a swing is measured, from the least room alone."""
+        r = self.r
+        assert r is not None
+        if self.swing is None:
+            tight = min(min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) / (self.tau_max[i] - self.tau_min[i])
+                        for i in range(3))  # fmt: skip
+            return min(1.0, max(spec.TIGHT_MIN, (tight - spec.RESERVE) / spec.TIGHT_ROOM))
+        share = 1.0
+        for i in range(3):
+            lo, hi = self.tau_min[i], self.tau_max[i]
+            room = min(hi - r[i], r[i] - lo) - spec.RESERVE * (hi - lo)
+            if self.swing[i] > 0.0:
+                share = min(share, room / (self.swing[i] * A_RATE))
+        return max(spec.TIGHT_MIN, share)
+
     def plan(self) -> None:
-        self.brake_up = self.brake_down = A_BRAKE
-        # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at A_RATE
-        away = spec.A_PROBE if self.m is None else A_RATE
-        self.acc_up = away if self.sd >= 0.0 else A_RATE
-        self.acc_down = away if self.sd <= 0.0 else A_RATE
+        rate, a_brake = A_RATE, A_BRAKE
+        if self.r is not None:
+            # every path acceleration scaled by the share, which is set near rest only
+            if abs(self.sd) < spec.V_PLAN * self.s_bar:
+                self.share = self.rate_share()
+            a_brake, rate = self.share * A_BRAKE, self.share * A_RATE
+            self.var_min = spec.VAR_MIN * self.share * self.share
+        self.brake_up = self.brake_down = a_brake
+        # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at the rate
+        away = spec.A_PROBE if self.m is None else rate
+        if self.r is not None and self.m is None:
+            away *= self.share
+        self.acc_up = away if self.sd >= 0.0 else rate
+        self.acc_down = away if self.sd <= 0.0 else rate
         if self.r is None:
             return
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
@@ -240,7 +286,7 @@ class PlainAdaptive:
                 end_x = min(end_x, max((b0 - spec.D_MIN) / slope, 0.0))
         d0 = min([now for _, now, _, _ in braking] + [math.inf])
         d1 = min([c0 - slope * end_x for _, _, c0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
-        brake = min(A_BRAKE, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
+        brake = min(a_brake, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
         if end_x < reach:
             if d > 0.0:
                 self.hi_end = self.s + d * end_x
