@@ -82,8 +82,9 @@ def test_the_chain_as_a_block_is_the_master_bit_for_bit(case: str) -> None:
 
 def test_jacobi_ordering_is_the_command_one_step_late() -> None:
     """``ordering="jacobi"`` is the plain loop that hands the plant the command of the step before; it is another
-    run than the master's."""
-    scenario = lift()
+    run than the master's (over 0.2 s: the default rule starts lift.toml gently, so after 0.1 s the two orderings
+    differ by 6.9e-7 rad only, after 0.2 s by 1.1e-5)."""
+    scenario = lift(0.2)
     jacobi = joints(run_scenario(scenario, ordering="jacobi"))
     np.testing.assert_array_equal(jacobi, chain_run(scenario, late=True))
     assert np.abs(jacobi - joints(run_scenario(scenario))).max() > 1e-6
