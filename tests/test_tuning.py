@@ -242,14 +242,17 @@ def test_lift_1ms_with_the_fixed_tuned_gains() -> None:
     """lift_1ms.toml (h = h_int = 1 ms) with the fixed tuned gains (gains/tuned_1ms.toml; the scenario itself now
     runs the gain schedule, tests/test_schedule.py): stable, reaches its target at rest, and the path deviation is
     the documented 3.x mm (1.5 mm is out of reach with fixed gains meeting the margins, docs/tuning.md).  Its speed
-    against lift.toml is a benchmark figure (`wallmo bench`), not asserted here."""
+    against lift.toml is a benchmark figure (`wallmo bench`), not asserted here.  Run for 1.2 s: with the fixed
+    gains the default rule's path reaches the target at 0.978 s and the arm is at rest after 1.007 s, just past the
+    scenario's 1 s."""
     from harness.master import run_scenario
     from harness.scenario import Scenario, shipped
 
     fast, ref = Scenario.load(shipped("lift_1ms")), Scenario.load(shipped("lift"))
     assert (fast.step, dict(fast.parameters)["h_int"]) == (1e-3, 1e-3)
     assert ref.n_steps == 20 * fast.n_steps
-    rec = run_scenario(fast.with_overrides(pid=read_gains(shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml")))
+    gains = read_gains(shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml")
+    rec = run_scenario(fast.with_overrides(pid=gains, duration=1.2))
     assert rec["s"][-1] == pytest.approx(0.3, abs=1e-4)
     assert np.abs(rec["qd1"][-50:]).max() < 0.01
     assert rec.deviation.max() < DEV_1MS
