@@ -232,7 +232,7 @@ class Margins:
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
         # The loops take ~30 ms to settle after the path acceleration changes (the efforts swing +-50 N m while
         # they do); samples from that time would bend the slope fit, so it skips them.
-        if abs(x - self.x_last) > X_STEP:
+        if step > X_STEP:
             self.quiet = SETTLE_SAMPLES
         self.x_last = x
         if self.quiet > 0:
@@ -426,16 +426,14 @@ class Adaptive(EdgeAware):
         """Step 7 of the module docstring: the share of the path accelerations that keeps the loops' swing within
         the room each effort r_i has to its nearer bound (less the reserve)."""
         swing = self.margins.swing
-        if swing is None:
-            tight = min(min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) / (self.tau_max[i] - self.tau_min[i])
-                        for i in range(3))  # fmt: skip
-            return min(1.0, max(TIGHT_MIN, (tight - RESERVE) / TIGHT_ROOM))
         f = 1.0
         for i in range(3):
-            lo, hi = self.tau_min[i], self.tau_max[i]
-            room = min(hi - r[i], r[i] - lo) - RESERVE * (hi - lo)
-            if swing[i] > 0.0:
-                f = min(f, room / (swing[i] * self.a_rate))
+            span = self.tau_max[i] - self.tau_min[i]
+            room = min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) - RESERVE * span
+            # until a swing is measured, the room alone: the full share at TIGHT_ROOM of the range
+            need = TIGHT_ROOM * span if swing is None else swing[i] * self.a_rate
+            if need > 0.0:
+                f = min(f, room / need)
         return max(TIGHT_MIN, f)
 
     def _plan(self, est: Margins) -> None:
@@ -443,25 +441,20 @@ class Adaptive(EdgeAware):
         a, a_rate = self.a_brake, self.a_rate
         sd = self.state.sd
         m_fit, r_fit = est.m, est.r
-        if r_fit is not None:
-            # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it
-            # (with the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
-            if abs(sd) < V_PLAN * self.s_bar:
-                self._share = self._rate_share(r_fit)
-            f = self._share
-            a, a_rate = f * a, f * a_rate
-            # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
-            # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
-            est.var_min = VAR_MIN * f * f
+        assert r_fit is not None  # the fit starts from the rest before the first sample
+        # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
+        # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
+        if abs(sd) < V_PLAN * self.s_bar:
+            self._share = self._rate_share(r_fit)
+        f = self._share
+        a, a_rate = f * a, f * a_rate
+        # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
+        # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
+        est.var_min = VAR_MIN * f * f
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
-        away = A_PROBE if m_fit is None else a_rate
-        if r_fit is not None and m_fit is None:
-            away *= f
+        away = A_PROBE * f if m_fit is None else a_rate
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
-        if r_fit is None:
-            self.set_rates(down, up, a, a)
-            return
         self._lo_end, self._hi_end = self._base_lo, self._base_hi
         self._planned = None
         s = self.state.s

@@ -211,35 +211,26 @@ class PlainAdaptive:
         (room_i: from r_i to its nearer bound), or until a swing is measured, from the least room alone."""
         r = self.r
         assert r is not None
-        if self.swing is None:
-            tight = min(min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) / (self.tau_max[i] - self.tau_min[i])
-                        for i in range(3))  # fmt: skip
-            return min(1.0, max(spec.TIGHT_MIN, (tight - spec.RESERVE) / spec.TIGHT_ROOM))
         share = 1.0
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             room = min(hi - r[i], r[i] - lo) - spec.RESERVE * (hi - lo)
-            if self.swing[i] > 0.0:
-                share = min(share, room / (self.swing[i] * A_RATE))
+            need = spec.TIGHT_ROOM * (hi - lo) if self.swing is None else self.swing[i] * A_RATE
+            if need > 0.0:
+                share = min(share, room / need)
         return max(spec.TIGHT_MIN, share)
 
     def plan(self) -> None:
-        rate, a_brake = A_RATE, A_BRAKE
-        if self.r is not None:
-            # every path acceleration scaled by the share, which is set near rest only
-            if abs(self.sd) < spec.V_PLAN * self.s_bar:
-                self.share = self.rate_share()
-            a_brake, rate = self.share * A_BRAKE, self.share * A_RATE
-            self.var_min = spec.VAR_MIN * self.share * self.share
+        # every path acceleration scaled by the share, which is set near rest only
+        if abs(self.sd) < spec.V_PLAN * self.s_bar:
+            self.share = self.rate_share()
+        a_brake, rate = self.share * A_BRAKE, self.share * A_RATE
+        self.var_min = spec.VAR_MIN * self.share * self.share
         self.brake_up = self.brake_down = a_brake
         # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at the rate
-        away = spec.A_PROBE if self.m is None else rate
-        if self.r is not None and self.m is None:
-            away *= self.share
+        away = spec.A_PROBE * self.share if self.m is None else rate
         self.acc_up = away if self.sd >= 0.0 else rate
         self.acc_down = away if self.sd <= 0.0 else rate
-        if self.r is None:
-            return
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
             # near rest: the holding ends both ways, from the efforts now
