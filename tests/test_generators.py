@@ -333,8 +333,47 @@ def test_default_rule_keeps_the_loops_swing_off_a_wrist_at_its_bound() -> None:
     assert rec["sat3"].mean() < 0.05
 
 
+def reversal_scenario():
+    """Acceptance case 473: Slide at s_bar = 1.49 rad/s, 61 kg, from q = (1.036, 0.744, 0.602), the stick at -1
+    for 0.83 s, reversed to +1 for 0.83 s and released; joint 3 leaves its range at s = 0.494 rad, which the path
+    reaches while braking, joint 3 holding ~250 of its 412 N m."""
+    from harness.scenario import Scenario
+
+    return Scenario.from_dict(
+        {
+            "name": "slide_reversal", "duration": 2.76465, "step": 5e-5,
+            "start": {"q": [1.0360607074441528, 0.7440519866191214, 0.6017886868410487]},
+            "parameters": {"m_payload": 60.60162557686606, "h_int": 5e-5},
+            "joystick": {"s_bar": {"slide": 1.4947627508205663},
+                         "profile": {"kind": "piecewise_linear", "mode": "slide",
+                                     "points": [[0.0, 0.0], [0.044421800222717134, -1.0], [0.871211191390964, -1.0],
+                                                [0.9156329916136812, 1.0], [1.742422382781928, 1.0],
+                                                [1.7646332828932867, 0.0]]}},
+            "target": {"s": [-0.32564840618775115]},
+        },
+        ".",
+        source="slide_reversal",
+    )  # fmt: skip
+
+
+def test_default_rule_stops_at_the_kinematic_edge_when_its_share_falls_near_rest() -> None:
+    """Acceptance case 473: the rate share, set again as the path came near rest, fell and slowed the braking
+    from 0.74 to 0.33 rad/s^2 4 mrad before the kinematic edge; the path ran 1.7 mrad past it and joint 3 into its
+    end stop.  The path now keeps the deceleration stopping at the edge needs and stands on it."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = reversal_scenario()
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.stopped_at_edge and "joint 3" in v.edge
+    assert rec["s"].max() - v.edge_s < 1e-4
+
+
 @pytest.mark.parametrize(
-    "name", ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt"]
+    "name",
+    ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal"],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
@@ -346,13 +385,19 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     from harness.scenario import Scenario, shipped
 
     assert DEFAULT_GENERATOR == "adaptive"
-    scenarios = {"move_edge": lambda: edge_scenario(-0.1), "move_hold": hold_scenario, "move_tilt": tilt_scenario}
+    scenarios = {
+        "move_edge": lambda: edge_scenario(-0.1),
+        "move_hold": hold_scenario,
+        "move_tilt": tilt_scenario,
+        "slide_reversal": reversal_scenario,
+    }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
     # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end;
     # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does;
-    # case 120, move_hold, no longer since the path accelerations are held to the swing, move_tilt does).
-    assert name in ("move_edge", "slide", "move_hold") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+    # case 120, move_hold, no longer since the path accelerations are held to the swing, move_tilt does; case 473,
+    # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking).
+    assert name in ("move_edge", "slide", "move_hold", "slide_reversal") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)
     sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]

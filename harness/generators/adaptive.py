@@ -469,7 +469,19 @@ class Adaptive(EdgeAware):
                 end_x, i = min((self._reading(j, d, r_fit[j], sd)[2], j) for j in range(3))
                 if 0.0 < reach and end_x < reach:
                     self._set_end(s + d * max(end_x, 0.0), d, (_HOLD, i))
-            self.set_rates(down, up, a, a)
+            # The share set here may fall as the path comes to rest: the path still stops at the end it is braking
+            # to, decelerating as hard as that needs (up to the edge rule's A_BRAKE).  Slowed at the fallen share
+            # instead, Slides at 1.5 rad/s ran past their kinematic edges into the end stops (acceptance cases 345,
+            # 473: from 0.74 to 0.33 rad/s^2 at 0.07 rad/s, 4 mrad before the edge).
+            b_hi = b_lo = a
+            if sd != 0.0:
+                x = self._hi_end - s if sd > 0.0 else s - self._lo_end
+                need = self.a_brake if x <= 0.0 else min(self.a_brake, sd * sd / (2.0 * x))
+                if sd > 0.0 and need > a:
+                    b_hi, down = need, max(down, need)
+                elif sd < 0.0 and need > a:
+                    b_lo, up = need, max(up, need)
+            self.set_rates(down, up, b_hi, b_lo)
             return
         d = 1.0 if sd > 0.0 else -1.0
         base = self._base_hi if d > 0.0 else self._base_lo

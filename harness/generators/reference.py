@@ -243,6 +243,14 @@ class PlainAdaptive:
                         self.hi_end = self.s + d * max(end_x, 0.0)
                     else:
                         self.lo_end = self.s + d * max(end_x, 0.0)
+            # and still decelerating as hard as stopping at the end braked to needs, up to A_BRAKE
+            if self.sd != 0.0:
+                x = self.hi_end - self.s if self.sd > 0.0 else self.s - self.lo_end
+                need = A_BRAKE if x <= 0.0 else min(A_BRAKE, self.sd * self.sd / (2.0 * x))
+                if self.sd > 0.0 and need > a_brake:
+                    self.brake_up, self.acc_down = need, max(self.acc_down, need)
+                elif self.sd < 0.0 and need > a_brake:
+                    self.brake_down, self.acc_up = need, max(self.acc_up, need)
             return
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
