@@ -61,7 +61,9 @@ rule knows ahead of time how far it can still go and stop:
    judged from the room alone (TIGHT_ROOM).  A joint saturated this way is not always lagging behind the path
    (where eq. 6 lets it set the path safely): a wrist joint 3 holding 95 % of its bound under the panel's weight
    is dragged ahead by the arm's acceleration, the panel tilts and the tool leaves the path (acceptance case 102,
-   a Move at 113 kg: 565 mm).
+   a Move at 113 kg: 565 mm).  A share that falls as the path comes near rest does not slow the braking below
+   what stopping at the end it brakes to needs (up to the edge rule's A_BRAKE): slowed at the fallen share, fast
+   Slides ran past their kinematic edges into the end stops (cases 345, 473).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -92,6 +94,7 @@ __all__ = [
     "SWING",
     "SWING_ACC",
     "SWING_STEP",
+    "TIGHT_MAX",
     "TIGHT_MIN",
     "TIGHT_ROOM",
     "T_EFFORT",
@@ -156,6 +159,9 @@ TIGHT_ROOM = 0.3
 """Until a swing has been measured, the share of the path accelerations the rule uses grows from TIGHT_MIN, for a
 joint with RESERVE of its range left to its nearer bound, to 1 at RESERVE + TIGHT_ROOM (the start: a joint holding
 95 % of its bound has ~2 % of its range left)."""
+TIGHT_MAX = 2.0
+"""The largest share, once a swing has been measured: where every joint has room for the swing of a change of
+TIGHT_MAX A_RATE the path speeds up that much faster than the edge rule (it slows down and brakes no harder)."""
 TIGHT_MIN = 0.05
 """The least share of the path accelerations the rule uses (0.1 m/s^2 of the edge rule's 2)."""
 X_PRIOR = 0.1
@@ -426,7 +432,7 @@ class Adaptive(EdgeAware):
         """Step 7 of the module docstring: the share of the path accelerations that keeps the loops' swing within
         the room each effort r_i has to its nearer bound (less the reserve)."""
         swing = self.margins.swing
-        f = 1.0
+        f = 1.0 if swing is None else TIGHT_MAX
         for i in range(3):
             span = self.tau_max[i] - self.tau_min[i]
             room = min(self.tau_max[i] - r[i], r[i] - self.tau_min[i]) - RESERVE * span
@@ -444,15 +450,20 @@ class Adaptive(EdgeAware):
         assert r_fit is not None  # the fit starts from the rest before the first sample
         # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
         # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
+        now = self._rate_share(r_fit)
         if abs(sd) < V_PLAN * self.s_bar:
-            self._share = self._rate_share(r_fit)
+            self._share = now
         f = self._share
-        a, a_rate = f * a, f * a_rate
+        g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
+        # Speeding up beyond the edge rule's rate only on the share of every sample, the swing measured so far: set
+        # near rest, the share of the first, small swings held a Move at 89 kg at twice the rate after its swings had
+        # grown fivefold, and it fell (acceptance case 66).
+        a, a_up, a_rate = g * a, (now if now > g else g) * a_rate, g * a_rate
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
-        est.var_min = VAR_MIN * f * f
+        est.var_min = VAR_MIN * g * g
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
-        away = A_PROBE * f if m_fit is None else a_rate
+        away = A_PROBE * g if m_fit is None else a_up
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
         self._lo_end, self._hi_end = self._base_lo, self._base_hi

@@ -211,7 +211,7 @@ class PlainAdaptive:
         (room_i: from r_i to its nearer bound), or until a swing is measured, from the least room alone."""
         r = self.r
         assert r is not None
-        share = 1.0
+        share = 1.0 if self.swing is None else spec.TIGHT_MAX
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             room = min(hi - r[i], r[i] - lo) - spec.RESERVE * (hi - lo)
@@ -222,13 +222,16 @@ class PlainAdaptive:
 
     def plan(self) -> None:
         # every path acceleration scaled by the share, which is set near rest only
+        now = self.rate_share()
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
-            self.share = self.rate_share()
-        a_brake, rate = self.share * A_BRAKE, self.share * A_RATE
-        self.var_min = spec.VAR_MIN * self.share * self.share
+            self.share = now
+        slow = min(self.share, 1.0)  # slowing down and braking at no more than the edge rule's
+        a_brake, rate = slow * A_BRAKE, slow * A_RATE
+        self.var_min = spec.VAR_MIN * slow * slow
         self.brake_up = self.brake_down = a_brake
-        # speeding up away from rest at A_PROBE until the slopes are known, else (and toward rest) at the rate
-        away = spec.A_PROBE * self.share if self.m is None else rate
+        # speeding up away from rest at A_PROBE until the slopes are known, else at the full share of A_RATE; toward
+        # rest at the rate
+        away = spec.A_PROBE * slow if self.m is None else max(slow, now) * A_RATE  # faster: on this sample's share
         self.acc_up = away if self.sd >= 0.0 else rate
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
