@@ -38,7 +38,8 @@ rule knows ahead of time how far it can still go and stop:
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
 3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned, then at the
-   edge rule's 2 m/s^2 (a lagging joint at its bound sets the path, eq. 6).  Speeding up within the learned
+   edge rule's 2 m/s^2 or up to twice that where the loops' swing leaves room (step 7; a lagging joint at its bound
+   sets the path, eq. 6).  Speeding up within the learned
    room instead (KAPPA of the least room_i / |m_i|) held the shipped Lift at 0.85 m/s^2, joint 1 below its bound,
    and it no longer reached its target within the scenario's second.
 4. **Braking is never sped up by a saturated joint.**  While the request is slower than the path (the operator or
@@ -51,7 +52,7 @@ rule knows ahead of time how far it can still go and stop:
    request) it set sd to it, from 0.05 to 0.29 m/s within 60 ms (acceptance case 484, a Move at 95 kg), past the
    point where joint 1 could hold the arm.
 6. Everything else is the edge-aware rule (kinematic edges, eqs. 6-10 with the direction-aware choice of the
-   saturated joint, bumpless speed, braking at 2 m/s^2).  It is no faster than the edge rule; it is safer.
+   saturated joint, bumpless speed, braking at 2 m/s^2).
 7. **Path accelerations within the loops' swing.**  Each change of the path acceleration makes the loops swing the
    efforts about their new level while they settle, further the larger the change.  The rule measures that swing
    per joint (the farthest tau_i - m_i sdd got from where it settled after each change, per unit of the change,
@@ -63,7 +64,9 @@ rule knows ahead of time how far it can still go and stop:
    is dragged ahead by the arm's acceleration, the panel tilts and the tool leaves the path (acceptance case 102,
    a Move at 113 kg: 565 mm).  A share that falls as the path comes near rest does not slow the braking below
    what stopping at the end it brakes to needs (up to the edge rule's A_BRAKE): slowed at the fallen share, fast
-   Slides ran past their kinematic edges into the end stops (cases 345, 473).
+   Slides ran past their kinematic edges into the end stops (cases 345, 473).  Where the share exceeds 1 the path
+   speeds up faster than the edge rule, up to TIGHT_MAX times, on the share of each sample (the swings measured so
+   far and the efforts now), and slows down and brakes no harder than the edge rule.
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
