@@ -294,25 +294,32 @@ def test_default_rule_stops_short_of_the_holding_edge_and_says_so() -> None:
     assert 0.0 < v.edge_s < 0.05
 
 
+def acceptance_case(name: str, mode: str, duration: float, q: list, payload: float, s_bar: float, points: list,
+                    target: float):
+    """One case of the acceptance sweep as a scenario (h = 5e-5 s, a piecewise-linear stick in one mode)."""
+    from harness.scenario import Scenario
+
+    return Scenario.from_dict(
+        {
+            "name": name, "duration": duration, "step": 5e-5, "start": {"q": q},
+            "parameters": {"m_payload": payload, "h_int": 5e-5},
+            "joystick": {"s_bar": {mode: s_bar},
+                         "profile": {"kind": "piecewise_linear", "mode": mode, "points": points}},
+            "target": {"s": [target]},
+        },
+        ".",
+        source=name,
+    )  # fmt: skip
+
+
 def tilt_scenario():
     """Acceptance case 410: Move -0.34 m at s_bar = 0.68 m/s, 111 kg, the stick ramped to full over 0.44 s, held
     and released, from q = (0.848, 0.831, 1.211), where joint 3 holds 370 of its 412 N m bound: the arm's
     acceleration drags joint 3 ahead of the path at its bound and the panel tilts (joint 2 leaves its range after
     -0.17 m)."""
-    from harness.scenario import Scenario
-
-    return Scenario.from_dict(
-        {
-            "name": "move_tilt", "duration": 4.388, "step": 5e-5,
-            "start": {"q": [0.8480630018712182, 0.8305677133448469, 1.2110105670293771]},
-            "parameters": {"m_payload": 110.64316444213073, "h_int": 5e-5},
-            "joystick": {"s_bar": {"move": 0.6837432905906534},
-                         "profile": {"kind": "piecewise_linear", "mode": "move",
-                                     "points": [[0.0, 0.0], [0.4418, -1.0], [2.9457, -1.0], [3.3875, 0.0]]}},
-            "target": {"s": [-0.34276831355770226]},
-        },
-        ".",
-        source="move_tilt",
+    return acceptance_case(
+        "move_tilt", "move", 4.388, [0.8480630018712182, 0.8305677133448469, 1.2110105670293771], 110.64316444213073,
+        0.6837432905906534, [[0.0, 0.0], [0.4418, -1.0], [2.9457, -1.0], [3.3875, 0.0]], -0.34276831355770226,
     )  # fmt: skip
 
 
@@ -337,22 +344,12 @@ def reversal_scenario():
     """Acceptance case 473: Slide at s_bar = 1.49 rad/s, 61 kg, from q = (1.036, 0.744, 0.602), the stick at -1
     for 0.83 s, reversed to +1 for 0.83 s and released; joint 3 leaves its range at s = 0.494 rad, which the path
     reaches while braking, joint 3 holding ~250 of its 412 N m."""
-    from harness.scenario import Scenario
-
-    return Scenario.from_dict(
-        {
-            "name": "slide_reversal", "duration": 2.76465, "step": 5e-5,
-            "start": {"q": [1.0360607074441528, 0.7440519866191214, 0.6017886868410487]},
-            "parameters": {"m_payload": 60.60162557686606, "h_int": 5e-5},
-            "joystick": {"s_bar": {"slide": 1.4947627508205663},
-                         "profile": {"kind": "piecewise_linear", "mode": "slide",
-                                     "points": [[0.0, 0.0], [0.044421800222717134, -1.0], [0.871211191390964, -1.0],
-                                                [0.9156329916136812, 1.0], [1.742422382781928, 1.0],
-                                                [1.7646332828932867, 0.0]]}},
-            "target": {"s": [-0.32564840618775115]},
-        },
-        ".",
-        source="slide_reversal",
+    return acceptance_case(
+        "slide_reversal", "slide", 2.76465, [1.0360607074441528, 0.7440519866191214, 0.6017886868410487],
+        60.60162557686606, 1.4947627508205663,
+        [[0.0, 0.0], [0.044421800222717134, -1.0], [0.871211191390964, -1.0], [0.9156329916136812, 1.0],
+         [1.742422382781928, 1.0], [1.7646332828932867, 0.0]],
+        -0.32564840618775115,
     )  # fmt: skip
 
 
