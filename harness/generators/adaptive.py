@@ -313,6 +313,7 @@ class Adaptive(EdgeAware):
         self._planned: tuple[float, tuple[str, int]] | None = None
         self._at_edge: tuple[float, tuple[str, int]] | None = None
         self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
+        self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
     def _learn(self, tau: Triple) -> None:
         """Once per BLOCK: a sample for the estimator (the path acceleration over the period and the effort applied
@@ -332,7 +333,7 @@ class Adaptive(EdgeAware):
         self._sd_sampled = sd
         self._count = n
         self._measure_drift(est.r)
-        self._plan(est)
+        self._plan(est, tau)
         # The end the path stands at stays its edge until it moves away: at rest the holding ends are planned again
         # from the resting efforts, a little farther than the end the moving path was stopped at (acceptance case
         # 329 stopped short of its out-of-reach target and reported no edge).  A saturated joint that holds the path
@@ -445,7 +446,7 @@ class Adaptive(EdgeAware):
                 f = min(f, room / need)
         return max(TIGHT_MIN, f)
 
-    def _plan(self, est: Margins) -> None:
+    def _plan(self, est: Margins, tau: Triple) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
         sd = self.state.sd
@@ -453,14 +454,23 @@ class Adaptive(EdgeAware):
         assert r_fit is not None  # the fit starts from the rest before the first sample
         # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
         # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
-        now = self._rate_share(r_fit)
         if abs(sd) < V_PLAN * self.s_bar:
-            self._share = now
+            self._share = self._rate_share(r_fit)
+            self._fast = True
         f = self._share
         g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
-        # Speeding up beyond the edge rule's rate only on the share of every sample, the swing measured so far: set
-        # near rest, the share of the first, small swings held a Move at 89 kg at twice the rate after its swings had
-        # grown fivefold, and it fell (acceptance case 66).
+        # Speeding up beyond the edge rule's rate on the share of every sample, the swing measured so far: set near
+        # rest, the share of the first, small swings held a Move at 89 kg at twice the rate after its swings had
+        # grown fivefold, and it fell (acceptance case 66).  And not again until the path has come near rest, once
+        # an applied effort has been within its reserve of a bound: a start transient read joint 3 of a Move at
+        # 125 kg 40 N m farther from its bound than it was, at its bound, and the wrist was dragged ahead (case
+        # 377, 256 mm).  (The share of the applied efforts instead changed the rate every sample with the loops'
+        # swing, and lost five cases.)
+        for i in range(3):
+            keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
+            if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
+                self._fast = False
+        now = self._rate_share(r_fit) if self._fast else g
         a, a_up, a_rate = g * a, (now if now > g else g) * a_rate, g * a_rate
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).

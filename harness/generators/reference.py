@@ -97,6 +97,7 @@ class PlainAdaptive:
         self.seen: list[list[float]] = []
         self.var_min = spec.VAR_MIN
         self.share = 1.0  # of the path accelerations
+        self.fast = True  # speeding up beyond the edge rule's rate allowed
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
@@ -181,7 +182,7 @@ class PlainAdaptive:
                 self.speed_share = [(var * cov_v[i] - cov * cov_s[i]) / det for i in range(3)]
             else:
                 self.drift_held = [(cov_s[i] - self.speed_share[i] * cov) / var for i in range(3)]
-        self.plan()
+        self.plan(y)
 
     def hold_end(self, i: int, d: float, r: float, drift: float | None) -> float:
         """How far joint i's effort r may drift in direction d before it is RESERVE short of a bound: along the
@@ -206,11 +207,9 @@ class PlainAdaptive:
         held = (r_held, self.drift_held[i], self.hold_end(i, d, r_held, self.drift_held[i]))
         return held if held[2] < plain[2] else plain
 
-    def rate_share(self) -> float:
+    def rate_share(self, r: Triple) -> float:
         """The share of the path accelerations: the least (room_i - reserve_i) / (swing_i A_RATE) over the joints
-        (room_i: from r_i to its nearer bound), or until a swing is measured, from the least room alone."""
-        r = self.r
-        assert r is not None
+        (room_i: from the effort r_i to its nearer bound), or until a swing is measured, from the least room alone."""
         share = 1.0 if self.swing is None else spec.TIGHT_MAX
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
@@ -220,11 +219,18 @@ class PlainAdaptive:
                 share = min(share, room / need)
         return max(spec.TIGHT_MIN, share)
 
-    def plan(self) -> None:
-        # every path acceleration scaled by the share, which is set near rest only
-        now = self.rate_share()
+    def plan(self, y: Triple) -> None:
+        # every path acceleration scaled by the share, which is set near rest only; speeding up faster than the edge
+        # rule on the share of this sample
+        assert self.r is not None
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
-            self.share = now
+            self.share = self.rate_share(self.r)
+            self.fast = True
+        # faster only until an applied effort comes within its reserve of a bound, again from the next rest
+        if any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
+               for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
+            self.fast = False
+        now = self.rate_share(self.r) if self.fast else min(self.share, 1.0)
         slow = min(self.share, 1.0)  # slowing down and braking at no more than the edge rule's
         a_brake, rate = slow * A_BRAKE, slow * A_RATE
         self.var_min = spec.VAR_MIN * slow * slow
