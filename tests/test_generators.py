@@ -368,9 +368,38 @@ def test_default_rule_stops_at_the_kinematic_edge_when_its_share_falls_near_rest
     assert rec["s"].max() - v.edge_s < 1e-4
 
 
+def creep_scenario():
+    """Acceptance case 43, its first press: Move 0.33 m at s_bar = 0.24 m/s, 129 kg, the stick ramped to full over
+    0.46 s and held, from q = (0.535, 0.790, 1.222), where joint 1 holds 965 of its 1000 N m; the target is beyond
+    where joint 1 can hold the arm."""
+    return acceptance_case(
+        "move_creep", "move", 1.5, [0.5353962643676416, 0.7896844095497082, 1.2216800222989745], 128.92463061891152,
+        0.23833592921511706, [[0.0, 0.0], [0.4592944471001548, 1.0], [1.5, 1.0]], 0.32739050031661676,
+    )  # fmt: skip
+
+
+def test_default_rule_learns_its_slopes_before_it_speeds_up_near_a_bound() -> None:
+    """Acceptance case 43: a constant A_PROBE never excited the slope fit, the path reached 0.36 s_bar with no
+    braking lines, braked at its holding end with joint 1 at its bound, and the arm fell (1914 mm).  Held to
+    V_PROBE s_bar until the slopes are known, it stops at its holding edge, joint 1 reported; the edge rule, which
+    does not see the holding edge, runs away."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = creep_scenario()
+    assert judge(run_scenario(scenario, rule="edge"), scenario).runaway
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.stopped_at_edge and "joint 1" in v.edge
+
+
 @pytest.mark.parametrize(
     "name",
-    ["lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal"],
+    [
+        "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
+        "move_creep",
+    ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     """The fast default rule's (s, sd, i*) equal the plain version's bit for bit, fed the same measurements (the
@@ -387,6 +416,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "move_hold": hold_scenario,
         "move_tilt": tilt_scenario,
         "slide_reversal": reversal_scenario,
+        "move_creep": creep_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)

@@ -104,6 +104,7 @@ __all__ = [
     "T_SLOPE",
     "VAR_MIN",
     "V_PLAN",
+    "V_PROBE",
     "X_PRIOR",
     "X_STEP",
     "Adaptive",
@@ -184,6 +185,14 @@ A_PROBE = 0.5
 edge rule's, so that a joint holding within a few per cent of its bound is not driven into it before the rule knows
 what acceleration it can give; still enough for the fit (the variance of the acceleration over its memory,
 A_PROBE^2 / 4 at most, passes VAR_MIN after ~8 samples)."""
+V_PROBE = 0.1
+"""Until the slopes m_i are learned, a path whose share is below 1 goes no faster than this fraction of s_bar.  A
+constant A_PROBE is little excitation for the slope fit (its variance over the memory passes VAR_MIN only while the
+rest the fit started from still weighs about as much as the samples since), and a fit that missed it never learned
+the slopes while the path sped up on: acceptance case 43 (a Move at 129 kg, joint 1 holding 965 of its 1000 N m)
+reached 0.36 s_bar with no slopes, so with no braking lines, braked at its holding end with joint 1 at its bound,
+and fell.  Cruising at the cap, the fit sees the acceleration change and learns them.  On every path (light glass
+too) 22 acceptance cases were lost: slow sticks never excited the fit past VAR_MIN within 0.1 s_bar."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
 not limit the braking."""
@@ -476,7 +485,11 @@ class Adaptive(EdgeAware):
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
         est.var_min = VAR_MIN * g * g
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
-        away = A_PROBE * g if m_fit is None else a_up
+        if m_fit is None:
+            # and, where a joint has less room than the full share needs, no faster than V_PROBE s_bar
+            away = 0.0 if f < 1.0 and abs(sd) >= V_PROBE * self.s_bar else A_PROBE * g
+        else:
+            away = a_up
         up = away if sd >= 0.0 else a_rate
         down = away if sd <= 0.0 else a_rate
         self._lo_end, self._hi_end = self._base_lo, self._base_hi

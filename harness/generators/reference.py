@@ -237,7 +237,11 @@ class PlainAdaptive:
         self.brake_up = self.brake_down = a_brake
         # speeding up away from rest at A_PROBE until the slopes are known, else at the full share of A_RATE; toward
         # rest at the rate
-        away = spec.A_PROBE * slow if self.m is None else max(slow, now) * A_RATE  # faster: on this sample's share
+        if self.m is None:  # and, with the share below 1, no faster than V_PROBE s_bar
+            capped = self.share < 1.0 and abs(self.sd) >= spec.V_PROBE * self.s_bar
+            away = 0.0 if capped else spec.A_PROBE * slow
+        else:
+            away = max(slow, now) * A_RATE  # faster: on this sample's share
         self.acc_up = away if self.sd >= 0.0 else rate
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
