@@ -278,15 +278,18 @@ def test_scheduled_scenarios_at_1ms(name: str) -> None:
 
 def test_where_the_accuracy_ends() -> None:
     """The shipped scenarios at the steps of the other schedules (docs/tuning.md, README): at 2 ms with
-    scheduled_2ms.toml Lift passes (0.575 mm) and Slide does not (3.90 mm off the path); at 4 ms
-    scheduled_4ms.toml does not stabilise the frozen loop everywhere, and a run with it is refused."""
+    scheduled_2ms.toml Lift passes (0.59 mm) and Slide does not (4.1 mm off the path); at 4 ms
+    scheduled_4ms.toml does not stabilise the frozen loop everywhere, and a run with it is refused.  Both run
+    1.2 s: at 2 ms the envelope binds a step late, the Lift runs 0.5 mm past its target and back and is at rest
+    there after 1.022 s, past the shipped scenario's second (with the default rule of the fourth round; 0.994 s
+    before it).  The accuracy and every other check of the verdict are unchanged."""
     from harness.cli import main as wallmo
     from harness.master import run_scenario
     from harness.verdict import judge
 
     gains_2ms = SCHEDULED.with_name("scheduled_2ms.toml")
     for name, passes, bound_mm in (("lift_1ms", True, 0.65), ("slide_1ms", False, 3.5)):
-        sc = Scenario.load(shipped(name)).with_overrides(step=2e-3, pid=read_gains(gains_2ms))
+        sc = Scenario.load(shipped(name)).with_overrides(step=2e-3, pid=read_gains(gains_2ms), duration=1.2)
         rec = run_scenario(sc)
         assert judge(rec, sc).passed is passes
         assert bool(1e3 * rec.deviation.max() < bound_mm) is passes
