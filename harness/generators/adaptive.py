@@ -106,6 +106,7 @@ __all__ = [
     "V_PLAN",
     "V_PROBE",
     "X_PRIOR",
+    "X_PROBE",
     "X_STEP",
     "Adaptive",
     "Margins",
@@ -186,13 +187,19 @@ edge rule's, so that a joint holding within a few per cent of its bound is not d
 what acceleration it can give; still enough for the fit (the variance of the acceleration over its memory,
 A_PROBE^2 / 4 at most, passes VAR_MIN after ~8 samples)."""
 V_PROBE = 0.1
-"""Until the slopes m_i are learned, a path whose share is below 1 goes no faster than this fraction of s_bar.  A
+"""Until the slopes m_i are learned, a path whose share is below 1 goes no faster than this fraction of s_bar, or
+the speed from which it stops within X_PROBE at the braking it assumes, whichever is faster.  A
 constant A_PROBE is little excitation for the slope fit (its variance over the memory passes VAR_MIN only while the
 rest the fit started from still weighs about as much as the samples since), and a fit that missed it never learned
 the slopes while the path sped up on: acceptance case 43 (a Move at 129 kg, joint 1 holding 965 of its 1000 N m)
 reached 0.36 s_bar with no slopes, so with no braking lines, braked at its holding end with joint 1 at its bound,
 and fell.  Cruising at the cap, the fit sees the acceleration change and learns them.  On every path (light glass
-too) 22 acceptance cases were lost: slow sticks never excited the fit past VAR_MIN within 0.1 s_bar."""
+too) 22 acceptance cases were lost: slow sticks never excited the fit past VAR_MIN within 0.1 s_bar; with the cap
+at 0.1 s_bar alone, five heavier ones (cases 14, 73, 86, 432, 497, s_bar 0.11-0.13) crept to their targets too
+late."""
+X_PROBE = 1e-3
+"""The distance (m or rad) within which the path capped by V_PROBE can always stop at the braking it assumes: the
+cap is at least sqrt(2 a X_PROBE) (0.039 m/s on case 43, which fell from 0.087)."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
 not limit the braking."""
@@ -487,7 +494,8 @@ class Adaptive(EdgeAware):
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
         if m_fit is None:
             # and, where a joint has less room than the full share needs, no faster than V_PROBE s_bar
-            away = 0.0 if f < 1.0 and abs(sd) >= V_PROBE * self.s_bar else A_PROBE * g
+            cap = max(V_PROBE * self.s_bar, math.sqrt(2.0 * a * X_PROBE))
+            away = 0.0 if f < 1.0 and abs(sd) >= cap else A_PROBE * g
         else:
             away = a_up
         up = away if sd >= 0.0 else a_rate

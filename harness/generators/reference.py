@@ -238,7 +238,8 @@ class PlainAdaptive:
         # speeding up away from rest at A_PROBE until the slopes are known, else at the full share of A_RATE; toward
         # rest at the rate
         if self.m is None:  # and, with the share below 1, no faster than V_PROBE s_bar
-            capped = self.share < 1.0 and abs(self.sd) >= spec.V_PROBE * self.s_bar
+            cap = max(spec.V_PROBE * self.s_bar, math.sqrt(2.0 * a_brake * spec.X_PROBE))
+            capped = self.share < 1.0 and abs(self.sd) >= cap
             away = 0.0 if capped else spec.A_PROBE * slow
         else:
             away = max(slow, now) * A_RATE  # faster: on this sample's share
