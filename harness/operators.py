@@ -39,6 +39,11 @@ MIN_REST = 1.0
 JUMP = 1e-6
 """How long a jump of the stick takes (s): strictly increasing breakpoints, a step for any step >= 1e-5 s."""
 POINTS_PER_PERIOD = 32
+MAX_TIME = 1e4
+"""The longest any time of an operator may be, and its oscillation (s): a run has at most 1e6 steps (1000 s at
+1 ms), so a longer stick can never be run, and times near 1e300 no longer increase when a jump is added."""
+MAX_POINTS = 1_000_000
+"""The most breakpoints an oscillation or a random walk may have (periods x POINTS_PER_PERIOD, hold / dt)."""
 
 FAMILIES = ("ramp", "step", "release_press", "reversal", "oscillation", "random_walk")
 """The operator families, by name."""
@@ -93,6 +98,15 @@ class Operator:
                 raise ValueError(f"{name} = {getattr(self, name)!r} must be positive")
         if self.rest < MIN_REST:
             raise ValueError(f"rest = {self.rest!r}: every operator ends with the stick released >= {MIN_REST} s")
+        for name in ("t_start", "t_ramp", "hold", "gap", "dt", "rest"):
+            if getattr(self, name) > MAX_TIME:
+                raise ValueError(f"{name} = {getattr(self, name)!r} s is longer than any run ({MAX_TIME:g} s at most)")
+        if self.periods / self.frequency > MAX_TIME:
+            raise ValueError(f"periods / frequency = {self.periods / self.frequency:g} s is longer than any run "
+                             f"({MAX_TIME:g} s at most)")  # fmt: skip
+        for name, n in (("periods", POINTS_PER_PERIOD * self.periods), ("hold / dt", self.hold / self.dt)):
+            if n > MAX_POINTS:
+                raise ValueError(f"{name} gives {n:g} breakpoints, more than {MAX_POINTS}")
 
     def _points(self) -> list[tuple[float, float]]:
         """The breakpoints (t, alpha) up to the release (the last one at alpha = 0)."""
