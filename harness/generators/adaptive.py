@@ -470,9 +470,10 @@ class Adaptive(EdgeAware):
         assert r_fit is not None  # the fit starts from the rest before the first sample
         # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
         # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
-        if abs(sd) < V_PLAN * self.s_bar:
-            self._share = self._rate_share(r_fit)
-            self._fast = True
+        near = abs(sd) < V_PLAN * self.s_bar
+        share = self._rate_share(r_fit) if near or self._fast else 0.0
+        if near:
+            self._share, self._fast = share, True
         f = self._share
         g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
         # Speeding up beyond the edge rule's rate on the share of every sample, the swing measured so far: set near
@@ -486,16 +487,15 @@ class Adaptive(EdgeAware):
             keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
             if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
                 self._fast = False
-        now = self._rate_share(r_fit) if self._fast else g
-        a, a_up, a_rate = g * a, (now if now > g else g) * a_rate, g * a_rate
+        a, a_up, a_rate = g * a, (share if self._fast and share > g else g) * a_rate, g * a_rate
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
         est.var_min = VAR_MIN * g * g
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
         if m_fit is None:
             # and, where a joint has less room than the full share needs, no faster than V_PROBE s_bar
-            cap = max(V_PROBE * self.s_bar, math.sqrt(2.0 * a * X_PROBE))
-            away = 0.0 if f < 1.0 and abs(sd) >= cap else A_PROBE * g
+            capped = f < 1.0 and abs(sd) >= max(V_PROBE * self.s_bar, math.sqrt(2.0 * a * X_PROBE))
+            away = 0.0 if capped else A_PROBE * g
         else:
             away = a_up
         up = away if sd >= 0.0 else a_rate
@@ -503,7 +503,7 @@ class Adaptive(EdgeAware):
         self._lo_end, self._hi_end = self._base_lo, self._base_hi
         self._planned = None
         s = self.state.s
-        if abs(sd) < V_PLAN * self.s_bar:
+        if near:
             # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
             # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
             # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);

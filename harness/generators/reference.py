@@ -230,8 +230,8 @@ class PlainAdaptive:
         if any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
                for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
             self.fast = False
-        now = self.rate_share(self.r) if self.fast else min(self.share, 1.0)
         slow = min(self.share, 1.0)  # slowing down and braking at no more than the edge rule's
+        now = self.rate_share(self.r) if self.fast else slow
         a_brake, rate = slow * A_BRAKE, slow * A_RATE
         self.var_min = spec.VAR_MIN * slow * slow
         self.brake_up = self.brake_down = a_brake
