@@ -323,6 +323,21 @@ def tilt_scenario():
     )  # fmt: skip
 
 
+def heavy(scenario, payload: float):
+    """The scenario with the glass mass set to ``payload`` (kg)."""
+    return scenario.with_overrides(parameters={**scenario.parameters, "m_payload": payload})
+
+
+def lift_back_scenario():
+    """lift_fast (Lift 0.3 m at s_bar = 1 m/s, 80 kg, the stick to full in 50 ms) with the stick held at full until
+    0.7 s, then pushed to full back for 0.5 s and released: a hard stop at the target, and from that rest back
+    again."""
+    return acceptance_case(
+        "lift_back", "lift", 1.8, [1.0, 0.75, 0.5708], 80.0, 1.0,
+        [[0.0, 0.0], [0.05, 1.0], [0.7, 1.0], [0.8, -1.0], [1.3, -1.0], [1.35, 0.0]], 0.3,
+    )  # fmt: skip
+
+
 def test_default_rule_keeps_the_loops_swing_off_a_wrist_at_its_bound() -> None:
     """Acceptance case 410: under the edge rule joint 3 sits at its bound 90 % of the run and the arm runs away;
     the default, its path accelerations scaled to the swing it measured, saturates joint 3 less than 5 % of the
@@ -394,11 +409,52 @@ def test_default_rule_learns_its_slopes_before_it_speeds_up_near_a_bound() -> No
     assert v.stopped_at_edge and "joint 1" in v.edge
 
 
+def test_default_rule_brakes_hard_toward_a_target_it_has_room_for() -> None:
+    """lift_fast (Lift 0.3 m at s_bar = 1 m/s, 80 kg): braking at the edge rule's 2 m/s^2 took 0.44 s of the
+    0.695 s the path needed to reach its target and rest.  Braking toward the target as hard as every joint's room
+    and swing allow (step 8 of harness/generators/adaptive.py), it is there within 1.4 times the time-optimal
+    traversal (0.377 s, tests/test_optimal.py; 1.85 times on the fourth pass), decelerating at more than twice the
+    edge rule's A_BRAKE, no joint saturated."""
+    from harness.generators.repaired import A_BRAKE
+    from harness.master import run_scenario
+    from harness.scenario import Scenario, shipped
+    from harness.verdict import judge
+
+    scenario = Scenario.load(shipped("lift_fast"))
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.time_to_target <= 1.4 * 0.377
+    assert np.diff(rec["sd"]).min() / scenario.step < -2.0 * A_BRAKE
+    assert not any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+
+
+def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
+    """Acceptance case 200: Slide -0.059 rad at s_bar = 1.14 rad/s, 91 kg, the stick stepped to full, from
+    q = (0.568, 0.757, 1.506), where joint 3 holds 335 of its 412 N m.  The path ran on toward the target planning
+    to brake at 7.6 rad/s^2 (step 8 of harness/generators/adaptive.py); then joint 3's effort came within its
+    reserve in the braking's first swing, and a rule that started no hard stop after that left the path 0.016 rad from
+    the target at 0.42 rad/s with 2 rad/s^2 to stop in: it ran past and into an end stop.  Kept once the path
+    relies on it, the braking stops it at the target, within 0.35 s (0.378 s braking at the edge rule's 2
+    rad/s^2)."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = acceptance_case(
+        "slide_hard_stop", "slide", 2.1556, [0.5675027698965583, 0.7573871586802741, 1.5063348919200799],
+        91.24784988861376, 1.1445585722217408,
+        [[0.0, 0.0], [1e-06, -1.0], [1.1555682288290758, -1.0], [1.155569228829076, 0.0]], -0.05935193510436665,
+    )  # fmt: skip
+    v = judge(run_scenario(scenario), scenario)
+    assert v.passed, v.failures
+    assert v.target_reached and v.time_to_target < 0.35
+
+
 @pytest.mark.parametrize(
     "name",
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
-        "move_creep",
+        "move_creep", "lift_fast", "lift_back", "lift_fast_130",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -417,14 +473,19 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "move_tilt": tilt_scenario,
         "slide_reversal": reversal_scenario,
         "move_creep": creep_scenario,
+        "lift_back": lift_back_scenario,
+        "lift_fast_130": lambda: heavy(Scenario.load(shipped("lift_fast")), 130.0),
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
     # The saturated branch is exercised too (the Move to the edge brakes without saturating: the kinematic end;
     # slide.toml no longer saturates since the braking plans with the loops' swing kept free, slide_abrupt does;
     # case 120, move_hold, no longer since the path accelerations are held to the swing, move_tilt does; case 473,
-    # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking).
-    assert name in ("move_edge", "slide", "move_hold", "slide_reversal") or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+    # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking; lift_fast brakes
+    # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
+    # within its reserve while speeding up and no hard stop starts).
+    unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130")
+    assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)
     sat = [tuple(bool(rec[f"sat{i}"][k]) for i in (1, 2, 3)) for k in range(len(rec))]

@@ -22,26 +22,26 @@ on that side, less a reserve for the loops' own transients, allows D_i = room_i 
 room changes at the rate r_i drifts along s (the holding torque grows as the arm reaches out).  With both, the
 rule knows ahead of time how far it can still go and stop:
 
-1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x), linear in x
-   per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path, once on s alone and once with r_i's
-   velocity terms fitted alongside on sd, and each joint plans with the reading that ends sooner; until it is known each
-   joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at least).  The
-   end ahead moves in to the first x where D(x) falls to D_MIN or a holding effort reaches its reserve (RESERVE of the
-   range short of the bound), and the braking envelope plans with KAPPA of the mean over the way there (the trapezoid,
-   exact for a linear D) of the deceleration each joint can give with room kept for the loops' swings (SWING,
-   SWING_ACC): sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's 2 m/s^2.  The
-   holding ends need r_i alone and count before the slopes are learned; near rest (below V_PLAN s_bar) they alone are
-   planned, both ways, from the efforts then, so the path cannot creep past them; and once the braking is planned the
-   path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan expects.  A path that stands at a
-   planned end, or is held near rest by a saturated joint, reports it as its edge.
+1. **Braking it can do, planned ahead.**  The deceleration left at distance x ahead is D(x) = min_i D_i(x), linear in
+   x per joint (the drift of r_i is fitted against s over the last DRIFT_DS of path, once on s alone and once with
+   r_i's velocity terms fitted alongside on sd, and each joint plans with the reading that ends sooner; until it is
+   known each joint's room is assumed gone within X_PRIOR, and shrinking at DRIFT_PRIOR of its range per unit path at
+   least).  The end ahead moves in to the first x where D(x) falls to D_MIN or a holding effort reaches its reserve
+   (RESERVE of the range short of the bound), and the braking envelope plans with KAPPA of the mean over the way
+   there (the trapezoid, exact for a linear D) of the deceleration each joint can give with room kept for the loops'
+   swings (SWING, SWING_ACC): sd^2 <= KAPPA (D'(0) + D'(x_end)) x_end.  It is never bolder than the edge-aware rule's
+   2 m/s^2 (but step 8).  The holding ends need r_i alone and count before the slopes are learned; near rest (below
+   V_PLAN s_bar) they alone are planned, both ways, from the efforts then, so the path cannot creep past them; and
+   once the braking is planned the path speeds up at no more than ACC_PER_BRAKE times the deceleration the plan
+   expects.  A path that stands at a planned end, or is held near rest by a saturated joint, reports it as its edge.
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
-3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned, then at the
-   edge rule's 2 m/s^2 or up to twice that where the loops' swing leaves room (step 7; a lagging joint at its bound
-   sets the path, eq. 6).  Speeding up within the learned
-   room instead (KAPPA of the least room_i / |m_i|) held the shipped Lift at 0.85 m/s^2, joint 1 below its bound,
-   and it no longer reached its target within the scenario's second.
+3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned, then at the edge
+   rule's 2 m/s^2 or up to TIGHT_MAX times that where the loops' swing leaves room (step 7; a lagging joint at its
+   bound sets the path, eq. 6).  Speeding up within the learned room instead (KAPPA of the least room_i / |m_i|) held
+   the shipped Lift at 0.85 m/s^2, joint 1 below its bound, and it no longer reached its target within the scenario's
+   second.
 4. **Braking is never sped up by a saturated joint.**  While the request is slower than the path (the operator or
    an end asks it to slow down), a saturated joint that sets the path (eqs. 8, 10) may lower sd but not raise it
    above its last value: the loops limit-cycling at the torque bound otherwise hand the path to an overrunning
@@ -66,7 +66,20 @@ rule knows ahead of time how far it can still go and stop:
    what stopping at the end it brakes to needs (up to the edge rule's A_BRAKE): slowed at the fallen share, fast
    Slides ran past their kinematic edges into the end stops (cases 345, 473).  Where the share exceeds 1 the path
    speeds up faster than the edge rule, up to TIGHT_MAX times, on the share of each sample (the swings measured so
-   far and the efforts now), and slows down and brakes no harder than the edge rule.
+   far and the efforts now), and slows down and brakes no harder than the edge rule, but for step 8.
+8. **Braking toward a target as hard as the room allows.**  Where the end ahead is the operator's target (no
+   holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
+   swing of the edge rule's rate), no applied effort has come within its reserve since rest (as for the speed-up of
+   step 7) and the slopes and swings are measured, the path brakes at KAPPA_BOLD of what every joint's room to its
+   reserve allows with its swing included (:func:`_hard_brake`), up to A_BOLD, and slows that fast once the braking
+   is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it keeps
+   that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
+   2 m/s^2 the braking took 0.44 s of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the
+   slopes are learned again from that rest.  Where the share is below 1 the estimate is not trusted: on a Slide
+   with joint 1 holding 95 % of its bound (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a
+   few samples before), the path braked at 6.2 rad/s^2, joint 1 saturated, and the path ran 45 mrad past its
+   target.  With an effort at its reserve the loops no longer follow: lift_1ms with its fixed tuned gains, joint 1
+   at its bound while cruising, left the path by 7.4 mm braking hard (3.6 mm at the edge rule's braking).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -82,13 +95,16 @@ from .edge_aware import AT_EDGE, EdgeAware
 
 __all__ = [
     "ACC_PER_BRAKE",
+    "A_BOLD",
     "A_PROBE",
     "BLOCK",
+    "BOLD_RATE",
     "DRIFT_DS",
     "DRIFT_PRIOR",
     "DRIFT_SPREAD",
     "D_MIN",
     "KAPPA",
+    "KAPPA_BOLD",
     "M_MIN",
     "RESERVE",
     "REST_WEIGHT",
@@ -200,6 +216,13 @@ late."""
 X_PROBE = 1e-3
 """The distance (m or rad) within which the path capped by V_PROBE can always stop at the braking it assumes: the
 cap is at least sqrt(2 a X_PROBE) (0.039 m/s on case 43, which fell from 0.087)."""
+A_BOLD = 12.0
+"""The hardest braking toward a target (step 8; units of s per s^2): six times the edge rule's A_BRAKE."""
+KAPPA_BOLD = 0.6
+"""Step 8 plans with this share of the deceleration the room and the swing allow (KAPPA of step 1)."""
+BOLD_RATE = 1.25
+"""Once step 8's braking is due, the path may slow at this many times its deceleration, so that the braking
+envelope, not the rate limit, sets the speed."""
 M_MIN = 1e-3
 """A joint whose effort changes by less than this fraction of its actuator range per unit path acceleration does
 not limit the braking."""
@@ -329,6 +352,8 @@ class Adaptive(EdgeAware):
         self._planned: tuple[float, tuple[str, int]] | None = None
         self._at_edge: tuple[float, tuple[str, int]] | None = None
         self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
+        self._bold = 0.0  # step 8's deceleration (0: none)
+        self._due = 0.0  # the direction of a hard stop under way (step 8; 0: none)
         self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
     def _learn(self, tau: Triple) -> None:
@@ -504,6 +529,13 @@ class Adaptive(EdgeAware):
         self._planned = None
         s = self.state.s
         if near:
+            if sd == 0.0 and self._bold > 0.0:
+                # At rest after a hard stop (step 8) the slopes are learned again from this rest, as at the start:
+                # fitted on, the braking's samples against the rest read joint 1's slope on acceptance case 321 (a
+                # Slide at 122 kg) as -451 for -107 N m s^2/rad, the loops' swing at the next start as 804 N m per
+                # rad/s^2 for 136, and the share that followed (0.57) could not stop the path before joint 3's
+                # holding end: it ran away.
+                est.m, self._bold = None, 0.0
             # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
             # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
             # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);
@@ -521,7 +553,8 @@ class Adaptive(EdgeAware):
             b_hi = b_lo = a
             if sd != 0.0:
                 x = self._hi_end - s if sd > 0.0 else s - self._lo_end
-                need = self.a_brake if x <= 0.0 else min(self.a_brake, sd * sd / (2.0 * x))
+                top = self.a_brake if self._bold < self.a_brake else self._bold  # or as hard as step 8 braked
+                need = top if x <= 0.0 else min(top, sd * sd / (2.0 * x))
                 if sd > 0.0 and need > a:
                     b_hi, down = need, max(down, need)
                 elif sd < 0.0 and need > a:
@@ -531,13 +564,20 @@ class Adaptive(EdgeAware):
         d = 1.0 if sd > 0.0 else -1.0
         base = self._base_hi if d > 0.0 else self._base_lo
         reach = d * (base - s) if math.isfinite(base) else math.inf
-        if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back
-            self.set_rates(down, up, a, a)
+        if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back, as hard as it braked
+            b = a if self._bold < a else self._bold
+            self.set_rates(max(down, b), max(up, b), b, b)
             return
+        # A hard stop the path relies on (step 8) keeps its deceleration until rest: ended by a nearer end in
+        # mid-stop, the path slowed at the edge rule's 2 rad/s^2 from 1 rad/s and ran 0.2 rad past its target
+        # (acceptance case 400, a Slide at 46 kg).
+        hard = self._bold if self._due == d else 0.0
+        self._bold = 0.0
         end_x, why = reach, (0, 0)
         # Per joint (i, D_i to the reserve, D_i now to the swing, D_i to the swing, dD_i/dx): the deceleration a
         # joint gives as the path stops is judged from its holding effort, the one it gives now from its effort now.
         lines = []
+        rooms = []
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             span = hi - lo
@@ -564,6 +604,9 @@ class Adaptive(EdgeAware):
                 shrink = max(room / X_PRIOR, DRIFT_PRIOR * span)
             k = 1.0 / abs(m)
             lines.append((i, room * k, room_now * k, room_swing * k, shrink * k))
+            # for step 8: |m_i|, the room to the reserve from the effort now and from the holding effort, its shrink
+            now_keep = hi - keep - r_fit[i] if -d * m > 0.0 else r_fit[i] - lo - keep
+            rooms.append((i, abs(m), now_keep, room, shrink))
         for i, b0, _, _, slope in lines:
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
@@ -581,6 +624,35 @@ class Adaptive(EdgeAware):
         brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
         if end_x < reach:
             self._set_end(s + d * end_x, d, why)
+        elif (
+            f >= 1.0
+            and self._fast
+            and est.swing is not None
+            and rooms
+            and math.isfinite(reach)
+            and (self._edge_hi is None if d > 0.0 else self._edge_lo is None)
+        ):
+            # Step 8: toward a target, with room for every joint's swing, as hard as the room and the swing allow.
+            bold = _hard_brake(rooms, est.swing, d * est.x_last, end_x)
+            if bold > hard:
+                hard = A_BOLD if bold > A_BOLD else bold
+        if hard > brake:
+            # The path relies on the hard braking once the plan's own could no longer stop it before the end: from
+            # then on it is kept (hard = the last one), even where the next sample would not start it (an effort
+            # came within its reserve in the braking's first swing: acceptance case 200, a Slide at 91 kg, was left
+            # 0.016 rad from its target at 0.42 rad/s and ran into an end stop).
+            x = end_x - 2.0 * abs(sd) * BLOCK
+            self._due = d if sd * sd >= 2.0 * brake * x else 0.0
+            brake = self._bold = hard
+            # once the braking is due (within two samples of path), the path may slow that fast: at the edge rule's
+            # rate instead the envelope outran it and the path ran past the target
+            if sd * sd >= 2.0 * brake * x:
+                if d > 0.0:
+                    down = max(down, BOLD_RATE * brake)
+                else:
+                    up = max(up, BOLD_RATE * brake)
+        else:
+            self._due = 0.0
         # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
         # edge-aware rule does, and a joint that cannot give it sets the path (eqs. 6-10): limiting it to the
         # estimate instead carried a released Move on into the configurations joint 1 could not hold.
@@ -621,6 +693,23 @@ class Adaptive(EdgeAware):
         else:
             self._started = True
         return _edge_step(self, alpha, q, qd, saturated, tau)
+
+
+def _hard_brake(
+    rooms: Sequence[tuple[int, float, float, float, float]], swing: Sequence[float], x_along: float, end_x: float
+) -> float:
+    """Step 8: the deceleration D toward an end end_x ahead that keeps every joint within its reserve, its swing
+    included.  Braking at D from the path acceleration x_along (in the direction of motion) moves tau_i by |m_i| D
+    toward the bound on the braking side and the loops swing it by up to swing_i (D + x_along) more, so joint i
+    allows D <= (room_i - swing_i x_along) / (|m_i| + swing_i); judged from the effort now at the start and from
+    the holding effort, its room shrunk by the drift, at the end; KAPPA_BOLD of the mean of the two (the trapezoid
+    of step 1).  ``rooms``: per joint (i, |m_i|, room now, holding room, shrink per unit path)."""
+    d_now = d_end = math.inf
+    for i, m, now, room, shrink in rooms:
+        w = swing[i]
+        d_now = min(d_now, (now - w * x_along) / (m + w))
+        d_end = min(d_end, (room - shrink * end_x - w * x_along) / (m + w))
+    return KAPPA_BOLD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
 
 
 _edge_step = EdgeAware.step

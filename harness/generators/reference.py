@@ -13,8 +13,10 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
    and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
    are known, then A_RATE; toward rest A_RATE);
-   near rest the holding ends both ways; else the end ahead, the deceleration toward it, and the speed-up held to
-   ACC_PER_BRAKE times it;
+   near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
+   there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1 and no
+   effort at its reserve since rest, as hard as every joint's room and swing allow, up to A_BOLD, slowing that fast
+   once due, and kept once the path relies on it), and the speed-up held to ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -61,6 +63,7 @@ class PlainAdaptive:
         self.primitive, self.s_bar, self.h = primitive, s_bar, h
         self.tau_min, self.tau_max = tau_min, tau_max
         lower, upper = kinematic_edges(primitive, s_range)
+        self.edges = (lower, upper)
         self.base_lo = lower.s if lower else s_range[0]
         self.base_hi = upper.s if upper else s_range[1]
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
@@ -98,6 +101,8 @@ class PlainAdaptive:
         self.var_min = spec.VAR_MIN
         self.share = 1.0  # of the path accelerations
         self.fast = True  # speeding up beyond the edge rule's rate allowed
+        self.hard = 0.0  # the deceleration of step 8's braking toward a target (0: none since the last plan)
+        self.due = 0.0  # the direction of a hard stop under way (0: none)
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
@@ -247,6 +252,9 @@ class PlainAdaptive:
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
+            # at rest after a hard stop toward a target, the slopes are learned again from this rest
+            if self.sd == 0.0 and self.hard > 0.0:
+                self.m, self.hard = None, 0.0
             # near rest: the holding ends both ways, from the efforts now
             for d in (1.0, -1.0):
                 base = self.base_hi if d > 0.0 else self.base_lo
@@ -257,10 +265,12 @@ class PlainAdaptive:
                         self.hi_end = self.s + d * max(end_x, 0.0)
                     else:
                         self.lo_end = self.s + d * max(end_x, 0.0)
-            # and still decelerating as hard as stopping at the end braked to needs, up to A_BRAKE
+            # and still decelerating as hard as stopping at the end braked to needs, up to A_BRAKE (or as hard as a
+            # hard stop toward a target braked)
             if self.sd != 0.0:
                 x = self.hi_end - self.s if self.sd > 0.0 else self.s - self.lo_end
-                need = A_BRAKE if x <= 0.0 else min(A_BRAKE, self.sd * self.sd / (2.0 * x))
+                top = max(A_BRAKE, self.hard)
+                need = top if x <= 0.0 else min(top, self.sd * self.sd / (2.0 * x))
                 if self.sd > 0.0 and need > a_brake:
                     self.brake_up, self.acc_down = need, max(self.acc_down, need)
                 elif self.sd < 0.0 and need > a_brake:
@@ -269,10 +279,16 @@ class PlainAdaptive:
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
         reach = d * (base - self.s) if math.isfinite(base) else math.inf
-        if reach <= 0.0:
+        if reach <= 0.0:  # past the end: back as hard as the path braked
+            b = max(a_brake, self.hard)
+            self.brake_up = self.brake_down = b
+            self.acc_up, self.acc_down = max(self.acc_up, b), max(self.acc_down, b)
             return
+        held = self.hard if self.due == d else 0.0  # a hard stop under way keeps its deceleration until rest
+        self.hard = 0.0
         end_x = reach
         braking = []  # per joint: the deceleration it allows (to the reserve, to the swing), its fall per unit ahead
+        rooms = []  # per joint: |m_i|, its room to the reserve from the effort now and from the holding effort, shrink
         for i in range(3):
             lo, hi = self.tau_min[i], self.tau_max[i]
             keep = spec.RESERVE * (hi - lo)
@@ -292,6 +308,7 @@ class PlainAdaptive:
             room_now = hi - swing - self.r[i] if toward_hi else self.r[i] - lo - swing  # velocity terms included
             k = 1.0 / abs(m)
             braking.append((room * k, room_now * k, room_swing * k, shrink * k))
+            rooms.append((i, abs(m), hi - keep - self.r[i] if toward_hi else self.r[i] - lo - keep, room, shrink))
         # where the path can still stop: to the reserve, from the holding effort; how hard it brakes: to the swing,
         # from the effort now at the start and the holding effort at the end
         for b0, _, _, slope in braking:
@@ -305,6 +322,29 @@ class PlainAdaptive:
                 self.hi_end = self.s + d * end_x
             else:
                 self.lo_end = self.s + d * end_x
+        elif (self.share >= 1.0 and self.fast and self.swing is not None and rooms and math.isfinite(reach)
+              and self.edges[d > 0.0] is None):  # fmt: skip
+            # toward the target, every joint with room for its swing: braking at D moves tau_i by |m_i| D toward
+            # its bound and the loops' swing by swing_i times the change of the path acceleration, D + x_last d
+            x, w = d * self.x_last, self.swing
+            d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
+            d_end = min((room - shrink * end_x - w[i] * x) / (m + w[i]) for i, m, _, room, shrink in rooms)
+            fresh = spec.KAPPA_BOLD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
+            if fresh > held:
+                held = min(spec.A_BOLD, fresh)
+        if held > brake:
+            # kept from the moment the path relies on it: when the plan's own braking could no longer stop it
+            x = end_x - 2.0 * abs(self.sd) * spec.BLOCK
+            self.due = d if self.sd * self.sd >= 2.0 * brake * x else 0.0
+            brake = self.hard = held
+            # and, once due, slowing down that fast
+            if self.sd * self.sd >= 2.0 * brake * x:
+                if d > 0.0:
+                    self.acc_down = max(self.acc_down, spec.BOLD_RATE * brake)
+                else:
+                    self.acc_up = max(self.acc_up, spec.BOLD_RATE * brake)
+        else:
+            self.due = 0.0
         # speeding up held to ACC_PER_BRAKE times the deceleration planned
         if d > 0.0:
             self.brake_up = brake
