@@ -259,13 +259,15 @@ def _target_outcome(rec: Recording, scenario: Scenario, geom: Geometry, resting:
         s_target = scenario.target(k)
         if s_target is None:
             continue
-        if seg.edge is not None:
-            at_edge, edge_s, edge_text = True, seg.edge.s, f"s = {seg.edge.s:.4f}: {seg.edge.reason}"
         rows = np.arange(seg.start, seg.stop)
         asked = asked and _asked(rec["alpha"][rows], scenario.joystick.s_bar[seg.mode] * scenario.step,
                                  scenario.path_range(k), float(s_target))  # fmt: skip
         there = (_target_error(rec, seg.primitive, rows, float(s_target), geom.delta_y) <= ACCURACY) & resting[rows]
         if not there[-1]:
+            # an edge counts only short of the target: at its target a path can stand at an end the generator
+            # reports (a joint saturated as the path came to rest there: acceptance case 200)
+            if seg.edge is not None:
+                at_edge, edge_s, edge_text = True, seg.edge.s, f"s = {seg.edge.s:.4f}: {seg.edge.reason}"
             reached, t_target = False, math.nan
             continue
         t_target = _time_to_target(rec, rows, there)

@@ -436,7 +436,8 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     reserve in the braking's first swing, and a rule that started no hard stop after that left the path 0.016 rad from
     the target at 0.42 rad/s with 2 rad/s^2 to stop in: it ran past and into an end stop.  Kept once the path
     relies on it, the braking stops it at the target, within 0.35 s (0.378 s braking at the edge rule's 2
-    rad/s^2)."""
+    rad/s^2).  At its target the run reports no edge, though the generator reports the end it stands at (a joint
+    saturated as the path came to rest)."""
     from harness.master import run_scenario
     from harness.verdict import judge
 
@@ -445,9 +446,11 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
         91.24784988861376, 1.1445585722217408,
         [[0.0, 0.0], [1e-06, -1.0], [1.1555682288290758, -1.0], [1.155569228829076, 0.0]], -0.05935193510436665,
     )  # fmt: skip
-    v = judge(run_scenario(scenario), scenario)
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
     assert v.passed, v.failures
     assert v.target_reached and v.time_to_target < 0.35
+    assert rec.segments[-1].edge is not None and not v.stopped_at_edge
 
 
 @pytest.mark.parametrize(
