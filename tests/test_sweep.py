@@ -77,13 +77,13 @@ def test_step_and_gains_override_keeps_the_cases() -> None:
 
 
 def test_grid_cases_of_one_draw_start_from_the_same_pose() -> None:
-    """The traversal sweep crosses a generator axis with random draws: the three generators of a draw run the same
+    """The traversal sweep crosses a generator axis with random draws: the four generators of a draw run the same
     case from the same start pose, so their rows compare like with like."""
     cases = check_cases(load_sweep("traversal"))
-    assert len(cases) == 3 * 120
-    for j in range(0, len(cases), 3):
-        group = cases[j : j + 3]
-        assert [c.axes["generator"] for c in group] == ["repaired", "edge", "adaptive"]
+    assert len(cases) == 4 * 120
+    for j in range(0, len(cases), 4):
+        group = cases[j : j + 4]
+        assert [c.axes["generator"] for c in group] == ["paper", "repaired", "edge", "adaptive"]
         assert all(c.axes["start.q"] == group[0].axes["start.q"] for c in group)
         assert all(c.data["target"] == group[0].data["target"] for c in group)
     assert len({tuple(c.axes["start.q"]) for c in cases}) == 120
