@@ -70,8 +70,8 @@ rule knows ahead of time how far it can still go and stop:
 8. **Braking toward a target as hard as the room allows.**  Where the end ahead is the operator's target (no
    holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
    swing of the edge rule's rate), no applied effort has come within its reserve since rest (as for the speed-up of
-   step 7) and the slopes and swings are measured, the path brakes at KAPPA_BOLD of what every joint's room to its
-   reserve allows with its swing included (:func:`_hard_brake`), up to A_BOLD, and slows that fast once the braking
+   step 7) and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to its
+   reserve allows with its swing included (:func:`_hard_brake`), up to A_HARD, and slows that fast once the braking
    is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it keeps
    that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
    2 m/s^2 the braking took 0.44 s of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the
@@ -95,16 +95,16 @@ from .edge_aware import AT_EDGE, EdgeAware
 
 __all__ = [
     "ACC_PER_BRAKE",
-    "A_BOLD",
+    "A_HARD",
     "A_PROBE",
     "BLOCK",
-    "BOLD_RATE",
     "DRIFT_DS",
     "DRIFT_PRIOR",
     "DRIFT_SPREAD",
     "D_MIN",
+    "HARD_RATE",
     "KAPPA",
-    "KAPPA_BOLD",
+    "KAPPA_HARD",
     "M_MIN",
     "RESERVE",
     "REST_WEIGHT",
@@ -216,11 +216,11 @@ late."""
 X_PROBE = 1e-3
 """The distance (m or rad) within which the path capped by V_PROBE can always stop at the braking it assumes: the
 cap is at least sqrt(2 a X_PROBE) (0.039 m/s on case 43, which fell from 0.087)."""
-A_BOLD = 12.0
+A_HARD = 12.0
 """The hardest braking toward a target (step 8; units of s per s^2): six times the edge rule's A_BRAKE."""
-KAPPA_BOLD = 0.6
+KAPPA_HARD = 0.6
 """Step 8 plans with this share of the deceleration the room and the swing allow (KAPPA of step 1)."""
-BOLD_RATE = 1.25
+HARD_RATE = 1.25
 """Once step 8's braking is due, the path may slow at this many times its deceleration, so that the braking
 envelope, not the rate limit, sets the speed."""
 M_MIN = 1e-3
@@ -352,7 +352,7 @@ class Adaptive(EdgeAware):
         self._planned: tuple[float, tuple[str, int]] | None = None
         self._at_edge: tuple[float, tuple[str, int]] | None = None
         self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
-        self._bold = 0.0  # step 8's deceleration (0: none)
+        self._hard = 0.0  # step 8's deceleration (0: none)
         self._due = 0.0  # the direction of a hard stop under way (step 8; 0: none)
         self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
@@ -529,13 +529,13 @@ class Adaptive(EdgeAware):
         self._planned = None
         s = self.state.s
         if near:
-            if sd == 0.0 and self._bold > 0.0:
+            if sd == 0.0 and self._hard > 0.0:
                 # At rest after a hard stop (step 8) the slopes are learned again from this rest, as at the start:
                 # fitted on, the braking's samples against the rest read joint 1's slope on acceptance case 321 (a
                 # Slide at 122 kg) as -451 for -107 N m s^2/rad, the loops' swing at the next start as 804 N m per
                 # rad/s^2 for 136, and the share that followed (0.57) could not stop the path before joint 3's
                 # holding end: it ran away.
-                est.m, self._bold = None, 0.0
+                est.m, self._hard = None, 0.0
             # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
             # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
             # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);
@@ -553,7 +553,7 @@ class Adaptive(EdgeAware):
             b_hi = b_lo = a
             if sd != 0.0:
                 x = self._hi_end - s if sd > 0.0 else s - self._lo_end
-                top = self.a_brake if self._bold < self.a_brake else self._bold  # or as hard as step 8 braked
+                top = self.a_brake if self._hard < self.a_brake else self._hard  # or as hard as step 8 braked
                 need = top if x <= 0.0 else min(top, sd * sd / (2.0 * x))
                 if sd > 0.0 and need > a:
                     b_hi, down = need, max(down, need)
@@ -565,14 +565,22 @@ class Adaptive(EdgeAware):
         base = self._base_hi if d > 0.0 else self._base_lo
         reach = d * (base - s) if math.isfinite(base) else math.inf
         if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back, as hard as it braked
-            b = a if self._bold < a else self._bold
+            b = a if self._hard < a else self._hard
             self.set_rates(max(down, b), max(up, b), b, b)
             return
         # A hard stop the path relies on (step 8) keeps its deceleration until rest: ended by a nearer end in
         # mid-stop, the path slowed at the edge rule's 2 rad/s^2 from 1 rad/s and ran 0.2 rad past its target
         # (acceptance case 400, a Slide at 46 kg).
-        hard = self._bold if self._due == d else 0.0
-        self._bold = 0.0
+        hard = self._hard if self._due == d else 0.0
+        self._hard = 0.0
+        # Step 8 may start: toward a target (no kinematic edge that way) with room for every joint's swing.
+        may_start = (
+            f >= 1.0
+            and self._fast
+            and est.swing is not None
+            and math.isfinite(reach)
+            and (self._edge_hi is None if d > 0.0 else self._edge_lo is None)
+        )
         end_x, why = reach, (0, 0)
         # Per joint (i, D_i to the reserve, D_i now to the swing, D_i to the swing, dD_i/dx): the deceleration a
         # joint gives as the path stops is judged from its holding effort, the one it gives now from its effort now.
@@ -604,9 +612,9 @@ class Adaptive(EdgeAware):
                 shrink = max(room / X_PRIOR, DRIFT_PRIOR * span)
             k = 1.0 / abs(m)
             lines.append((i, room * k, room_now * k, room_swing * k, shrink * k))
-            # for step 8: |m_i|, the room to the reserve from the effort now and from the holding effort, its shrink
-            now_keep = hi - keep - r_fit[i] if -d * m > 0.0 else r_fit[i] - lo - keep
-            rooms.append((i, abs(m), now_keep, room, shrink))
+            if may_start:  # |m_i|, the room to the reserve from the effort now and from the holding effort, shrink
+                now_keep = hi - keep - r_fit[i] if -d * m > 0.0 else r_fit[i] - lo - keep
+                rooms.append((i, abs(m), now_keep, room, shrink))
         for i, b0, _, _, slope in lines:
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
@@ -624,18 +632,11 @@ class Adaptive(EdgeAware):
         brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
         if end_x < reach:
             self._set_end(s + d * end_x, d, why)
-        elif (
-            f >= 1.0
-            and self._fast
-            and est.swing is not None
-            and rooms
-            and math.isfinite(reach)
-            and (self._edge_hi is None if d > 0.0 else self._edge_lo is None)
-        ):
+        elif rooms:
             # Step 8: toward a target, with room for every joint's swing, as hard as the room and the swing allow.
-            bold = _hard_brake(rooms, est.swing, d * est.x_last, end_x)
-            if bold > hard:
-                hard = A_BOLD if bold > A_BOLD else bold
+            fresh = _hard_brake(rooms, est.swing, d * est.x_last, end_x)
+            if fresh > hard:
+                hard = A_HARD if fresh > A_HARD else fresh
         if hard > brake:
             # The path relies on the hard braking once the plan's own could no longer stop it before the end: from
             # then on it is kept (hard = the last one), even where the next sample would not start it (an effort
@@ -643,14 +644,14 @@ class Adaptive(EdgeAware):
             # 0.016 rad from its target at 0.42 rad/s and ran into an end stop).
             x = end_x - 2.0 * abs(sd) * BLOCK
             self._due = d if sd * sd >= 2.0 * brake * x else 0.0
-            brake = self._bold = hard
+            brake = self._hard = hard
             # once the braking is due (within two samples of path), the path may slow that fast: at the edge rule's
             # rate instead the envelope outran it and the path ran past the target
             if sd * sd >= 2.0 * brake * x:
                 if d > 0.0:
-                    down = max(down, BOLD_RATE * brake)
+                    down = max(down, HARD_RATE * brake)
                 else:
-                    up = max(up, BOLD_RATE * brake)
+                    up = max(up, HARD_RATE * brake)
         else:
             self._due = 0.0
         # The plan brakes early enough for the deceleration it expects; the braking itself asks for as much as the
@@ -702,14 +703,14 @@ def _hard_brake(
     included.  Braking at D from the path acceleration x_along (in the direction of motion) moves tau_i by |m_i| D
     toward the bound on the braking side and the loops swing it by up to swing_i (D + x_along) more, so joint i
     allows D <= (room_i - swing_i x_along) / (|m_i| + swing_i); judged from the effort now at the start and from
-    the holding effort, its room shrunk by the drift, at the end; KAPPA_BOLD of the mean of the two (the trapezoid
+    the holding effort, its room shrunk by the drift, at the end; KAPPA_HARD of the mean of the two (the trapezoid
     of step 1).  ``rooms``: per joint (i, |m_i|, room now, holding room, shrink per unit path)."""
     d_now = d_end = math.inf
     for i, m, now, room, shrink in rooms:
         w = swing[i]
         d_now = min(d_now, (now - w * x_along) / (m + w))
         d_end = min(d_end, (room - shrink * end_x - w * x_along) / (m + w))
-    return KAPPA_BOLD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
+    return KAPPA_HARD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
 
 
 _edge_step = EdgeAware.step

@@ -15,7 +15,7 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    are known, then A_RATE; toward rest A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
    there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1 and no
-   effort at its reserve since rest, as hard as every joint's room and swing allow, up to A_BOLD, slowing that fast
+   effort at its reserve since rest, as hard as every joint's room and swing allow, up to A_HARD, slowing that fast
    once due, and kept once the path relies on it), and the speed-up held to ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
@@ -329,9 +329,9 @@ class PlainAdaptive:
             x, w = d * self.x_last, self.swing
             d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
             d_end = min((room - shrink * end_x - w[i] * x) / (m + w[i]) for i, m, _, room, shrink in rooms)
-            fresh = spec.KAPPA_BOLD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
+            fresh = spec.KAPPA_HARD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
             if fresh > held:
-                held = min(spec.A_BOLD, fresh)
+                held = min(spec.A_HARD, fresh)
         if held > brake:
             # kept from the moment the path relies on it: when the plan's own braking could no longer stop it
             x = end_x - 2.0 * abs(self.sd) * spec.BLOCK
@@ -340,9 +340,9 @@ class PlainAdaptive:
             # and, once due, slowing down that fast
             if self.sd * self.sd >= 2.0 * brake * x:
                 if d > 0.0:
-                    self.acc_down = max(self.acc_down, spec.BOLD_RATE * brake)
+                    self.acc_down = max(self.acc_down, spec.HARD_RATE * brake)
                 else:
-                    self.acc_up = max(self.acc_up, spec.BOLD_RATE * brake)
+                    self.acc_up = max(self.acc_up, spec.HARD_RATE * brake)
         else:
             self.due = 0.0
         # speeding up held to ACC_PER_BRAKE times the deceleration planned
