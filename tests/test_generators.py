@@ -323,6 +323,21 @@ def tilt_scenario():
     )  # fmt: skip
 
 
+def swing_scenario():
+    """Acceptance case 464: Move -0.065 m at s_bar = 0.53 m/s, 111 kg, the stick to full in 22 ms, released after
+    0.71 s and pressed again, from q = (1.018, 0.953, 0.852).  Joint 1's effort passes its reserve in the start's
+    first swing, while the path speeds up, and the loops' swing grows from 84 to 291 N m per unit of path
+    acceleration on the way."""
+    return acceptance_case(
+        "move_swing", "move", 2.6919, [1.0178771725682234, 0.9529714293809477, 0.8515739509130962],
+        111.12066105260092, 0.5253052931699134,
+        [[0.0, 0.0], [0.022124837325557964, -1.0], [0.7069955074251891, -1.0], [0.7069965074251892, 0.0],
+         [1.0069965074251892, 0.0], [1.0069975074251891, -1.0], [1.6918681775248203, -1.0],
+         [1.6918691775248202, 0.0]],
+        -0.06474236103680342,
+    )  # fmt: skip
+
+
 def heavy(scenario, payload: float):
     """The scenario with the glass mass set to ``payload`` (kg)."""
     return scenario.with_overrides(parameters={**scenario.parameters, "m_payload": payload})
@@ -429,6 +444,49 @@ def test_default_rule_brakes_hard_toward_a_target_it_has_room_for() -> None:
     assert not any(rec[f"sat{i}"].any() for i in (1, 2, 3))
 
 
+def test_default_rule_brakes_hard_after_a_joint_lagged_at_its_bound() -> None:
+    """lift_fast at 130 kg: joint 1 comes within its reserve of the bound while the path speeds up (a lagging
+    joint, eq. 6), not while it cruises.  A rule that starts no hard stop after any effort at its reserve braked at
+    the edge rule's 2 m/s^2 and reached the target after 0.817 s, 1.57 times the time-optimal traversal (0.520 s,
+    tests/test_optimal.py).  Counting only efforts at the reserve while the path does not speed up, it brakes at
+    step 8's deceleration and is there within 1.35 times the bound."""
+    from harness.generators.adaptive import RESERVE
+    from harness.generators.repaired import A_BRAKE
+    from harness.master import run_scenario
+    from harness.plant import start_values
+    from harness.scenario import Scenario, shipped
+    from harness.verdict import judge
+
+    scenario = heavy(Scenario.load(shipped("lift_fast")), 130.0)
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    start = start_values(scenario.resolved_model_description())
+    lo, hi = start["tau_min[1]"], start["tau_max[1]"]
+    sdd = np.gradient(rec["sd"], scenario.step)
+    near = rec["tau1"] >= hi - RESERVE * (hi - lo)
+    assert np.any(near & (sdd > 0.0)), "joint 1 should come within its reserve while the path speeds up"
+    assert v.time_to_target <= 1.35 * 0.520
+    assert np.diff(rec["sd"]).min() / scenario.step < -2.0 * A_BRAKE
+
+
+def test_default_rule_starts_no_hard_stop_the_swing_has_outgrown() -> None:
+    """Acceptance case 464 (:func:`swing_scenario`): the share set at rest (2, from a swing of 84 N m per unit) said
+    every joint had room; by the time the path neared its target the swing had grown to 291 and this sample's share
+    was 0.64.  A hard stop started on the share at rest alone drove joint 3 into its bound and joint 1 from 925 to
+    -1000 N m, the saturated joint stopped the path at once 32 mm short, and the arm, held there at joint 3's bound,
+    crept on too slowly to reach the target in the run.  Started only where this sample's share is at least 1 too,
+    the path reaches the target within 0.5 s."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = swing_scenario()
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.target_reached and v.time_to_target < 0.5
+
+
 def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     """Acceptance case 200: Slide -0.059 rad at s_bar = 1.14 rad/s, 91 kg, the stick stepped to full, from
     q = (0.568, 0.757, 1.506), where joint 3 holds 335 of its 412 N m.  The path ran on toward the target planning
@@ -457,7 +515,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     "name",
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
-        "move_creep", "lift_fast", "lift_back", "lift_fast_130",
+        "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -478,6 +536,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "move_creep": creep_scenario,
         "lift_back": lift_back_scenario,
         "lift_fast_130": lambda: heavy(Scenario.load(shipped("lift_fast")), 130.0),
+        "move_swing": swing_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
@@ -486,7 +545,8 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # case 120, move_hold, no longer since the path accelerations are held to the swing, move_tilt does; case 473,
     # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking; lift_fast brakes
     # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
-    # within its reserve while speeding up and no hard stop starts).
+    # within its reserve while speeding up and a hard stop starts all the same; case 464, move_swing, does not
+    # start one: the swing outgrew the share set at rest).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130")
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:

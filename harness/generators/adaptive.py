@@ -69,8 +69,11 @@ rule knows ahead of time how far it can still go and stop:
    far and the efforts now), and slows down and brakes no harder than the edge rule, but for step 8.
 8. **Braking toward a target as hard as the room allows.**  Where the end ahead is the operator's target (no
    holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
-   swing of the edge rule's rate), no applied effort has come within its reserve since rest (as for the speed-up of
-   step 7) and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to its
+   swing of the edge rule's rate), both the share set at rest and this sample's (the swings measured since and the
+   efforts now: a Move at 111 kg, acceptance case 464, braked hard after its swing had grown 3.5-fold and stopped
+   32 mm short with joint 3 at its bound), no applied effort has come within its reserve since rest but while the
+   path sped up (as for the speed-up of step 7: a joint at its bound then lags behind the path, and eq. 6 lets it
+   set the path) and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to its
    reserve allows with its swing included (:func:`_hard_brake`), up to A_HARD, and slows that fast once the braking
    is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it keeps
    that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
@@ -79,7 +82,7 @@ rule knows ahead of time how far it can still go and stop:
    with joint 1 holding 95 % of its bound (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a
    few samples before), the path braked at 6.2 rad/s^2, joint 1 saturated, and the path ran 45 mrad past its
    target.  With an effort at its reserve the loops no longer follow: lift_1ms with its fixed tuned gains, joint 1
-   at its bound while cruising, left the path by 7.4 mm braking hard (3.6 mm at the edge rule's braking).
+   at its bound while cruising, left the path by 7.4 mm braking hard (2.9 mm at the edge rule's braking).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -507,11 +510,16 @@ class Adaptive(EdgeAware):
         # an applied effort has been within its reserve of a bound: a start transient read joint 3 of a Move at
         # 125 kg 40 N m farther from its bound than it was, at its bound, and the wrist was dragged ahead (case
         # 377, 256 mm).  (The share of the applied efforts instead changed the rate every sample with the loops'
-        # swing, and lost five cases.)
-        for i in range(3):
-            keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
-            if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
-                self._fast = False
+        # swing, and lost five cases.)  An effort at its reserve while the path speeds up does not count: that joint
+        # lags behind the path, and eq. 6 lets it set the path.  What the gate guards against is a joint at its
+        # bound while the path cruises or slows (lift_1ms with its fixed tuned gains, joint 1 at its bound cruising).
+        # Counted while speeding up too, joint 1 of lift_fast at 130 kg touched its reserve in the speed-up, and the
+        # path braked at the edge rule's 2 m/s^2 instead of step 8's (0.817 s to the target for 0.655 s).
+        if sd * est.x_last <= 0.0:
+            for i in range(3):
+                keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
+                if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
+                    self._fast = False
         a, a_up, a_rate = g * a, (share if self._fast and share > g else g) * a_rate, g * a_rate
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
@@ -573,9 +581,14 @@ class Adaptive(EdgeAware):
         # (acceptance case 400, a Slide at 46 kg).
         hard = self._hard if self._due == d else 0.0
         self._hard = 0.0
-        # Step 8 may start: toward a target (no kinematic edge that way) with room for every joint's swing.
+        # Step 8 may start: toward a target (no kinematic edge that way) with room for every joint's swing, by the
+        # share set at rest and by this sample's (the swings measured since and the efforts now): on the share at
+        # rest alone, acceptance case 464 (a Move at 111 kg) braked hard after joint 1's swing had grown from 84 to
+        # 291 N m per unit (this sample's share 0.64), joint 3 hit its bound, the path stopped 32 mm short and the arm
+        # crept on too slowly to reach its target.
         may_start = (
             f >= 1.0
+            and share >= 1.0
             and self._fast
             and est.swing is not None
             and math.isfinite(reach)

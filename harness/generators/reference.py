@@ -14,9 +14,10 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
    are known, then A_RATE; toward rest A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
-   there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1 and no
-   effort at its reserve since rest, as hard as every joint's room and swing allow, up to A_HARD, slowing that fast
-   once due, and kept once the path relies on it), and the speed-up held to ACC_PER_BRAKE times it;
+   there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1, set at rest
+   and this sample's, and no effort at its reserve since rest but while the path sped up, as hard as every joint's
+   room and swing allow, up to A_HARD, slowing that fast once due, and kept once the path relies on it), and the
+   speed-up held to ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -231,9 +232,11 @@ class PlainAdaptive:
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
             self.share = self.rate_share(self.r)
             self.fast = True
-        # faster only until an applied effort comes within its reserve of a bound, again from the next rest
-        if any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
-               for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
+        # faster only until an applied effort comes within its reserve of a bound while the path does not speed up,
+        # again from the next rest
+        speeding_up = self.sd * self.x_last > 0.0
+        if not speeding_up and any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
+                                   for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
             self.fast = False
         slow = min(self.share, 1.0)  # slowing down and braking at no more than the edge rule's
         now = self.rate_share(self.r) if self.fast else slow
@@ -322,9 +325,10 @@ class PlainAdaptive:
                 self.hi_end = self.s + d * end_x
             else:
                 self.lo_end = self.s + d * end_x
-        elif (self.share >= 1.0 and self.fast and self.swing is not None and rooms and math.isfinite(reach)
-              and self.edges[d > 0.0] is None):  # fmt: skip
-            # toward the target, every joint with room for its swing: braking at D moves tau_i by |m_i| D toward
+        elif (self.share >= 1.0 and self.fast and self.swing is not None and self.rate_share(self.r) >= 1.0
+              and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
+            # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
+            # swings measured so far): braking at D moves tau_i by |m_i| D toward
             # its bound and the loops' swing by swing_i times the change of the path acceleration, D + x_last d
             x, w = d * self.x_last, self.swing
             d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
