@@ -338,6 +338,26 @@ def swing_scenario():
     )  # fmt: skip
 
 
+def roomy_scenario():
+    """Traversal case 363: Lift 0.064 m at s_bar = 1.44 m/s, 19 kg, the stick stepped to full, from
+    q = (1.169, 0.778, 1.108), where every joint holds less than 70 % of its bound."""
+    return acceptance_case(
+        "lift_roomy", "lift", 2.1331, [1.1692948247940866, 0.7778084035614099, 1.107937204734216],
+        19.031493307949955, 1.4352078337379777,
+        [[0.0, 0.0], [1e-06, 1.0], [1.1330979026096344, 1.0], [1.1330989026096345, 0.0]], 0.06367390575720266,
+    )  # fmt: skip
+
+
+def fixed_1ms_scenario():
+    """lift_1ms.toml (h = 1 ms) with its fixed tuned gains (gains/tuned_1ms.toml) for 1.2 s: joint 1 cruises at its
+    bound, this sample's share falls below 1 and no hard stop starts (with one, 8.2 mm off the path;
+    tests/test_tuning.py::test_lift_1ms_with_the_fixed_tuned_gains holds it to 3.6)."""
+    from harness.scenario import Scenario, read_gains, shipped
+
+    gains = read_gains(shipped("lift_1ms").parent / "gains" / "tuned_1ms.toml")
+    return Scenario.load(shipped("lift_1ms")).with_overrides(pid=gains, duration=1.2)
+
+
 def heavy(scenario, payload: float):
     """The scenario with the glass mass set to ``payload`` (kg)."""
     return scenario.with_overrides(parameters={**scenario.parameters, "m_payload": payload})
@@ -448,8 +468,8 @@ def test_default_rule_brakes_hard_after_a_joint_lagged_at_its_bound() -> None:
     """lift_fast at 130 kg: joint 1 comes within its reserve of the bound while the path speeds up (a lagging
     joint, eq. 6), not while it cruises.  A rule that starts no hard stop after any effort at its reserve braked at
     the edge rule's 2 m/s^2 and reached the target after 0.817 s, 1.57 times the time-optimal traversal (0.520 s,
-    tests/test_optimal.py).  Counting only efforts at the reserve while the path does not speed up, it brakes at
-    step 8's deceleration and is there within 1.35 times the bound."""
+    tests/test_optimal.py).  Judging the room for the swing from the efforts of each sample instead, it brakes at
+    step 8's deceleration and is there within 1.35 times the bound (0.665 s)."""
     from harness.generators.adaptive import RESERVE
     from harness.generators.repaired import A_BRAKE
     from harness.master import run_scenario
@@ -487,6 +507,23 @@ def test_default_rule_starts_no_hard_stop_the_swing_has_outgrown() -> None:
     assert v.target_reached and v.time_to_target < 0.5
 
 
+def test_default_rule_starts_at_the_edge_rate_where_every_joint_has_room() -> None:
+    """Traversal case 363 (:func:`roomy_scenario`), where the share judged from the room alone is 1: the path
+    speeds up at the edge rule's rate, 2 m/s^2, from the start instead of at A_PROBE = 0.5 until the slopes are
+    learned.  20 ms in, it is at 0.0385 m/s (0.010 at A_PROBE, 0.040 at 2 m/s^2), and at its target after 0.225 s
+    (0.240 s starting at A_PROBE)."""
+    from harness.generators.adaptive import A_PROBE
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = roomy_scenario()
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert rec["sd"][round(0.02 / scenario.step)] > 3.0 * A_PROBE * 0.02
+    assert v.time_to_target < 0.235
+
+
 def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     """Acceptance case 200: Slide -0.059 rad at s_bar = 1.14 rad/s, 91 kg, the stick stepped to full, from
     q = (0.568, 0.757, 1.506), where joint 3 holds 335 of its 412 N m.  The path ran on toward the target planning
@@ -515,7 +552,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     "name",
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
-        "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing",
+        "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing", "lift_roomy", "lift_1ms_fixed",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -537,6 +574,8 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "lift_back": lift_back_scenario,
         "lift_fast_130": lambda: heavy(Scenario.load(shipped("lift_fast")), 130.0),
         "move_swing": swing_scenario,
+        "lift_roomy": roomy_scenario,
+        "lift_1ms_fixed": fixed_1ms_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
@@ -546,8 +585,10 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking; lift_fast brakes
     # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
     # within its reserve while speeding up and a hard stop starts all the same; case 464, move_swing, does not
-    # start one: the swing outgrew the share set at rest).
-    unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130")
+    # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate; lift_1ms_fixed
+    # cruises with joint 1 at its bound and starts none).
+    unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",
+                   "lift_roomy")  # fmt: skip
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)
@@ -565,5 +606,5 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
             assert got == (rec["s"][k], rec["sd"][k], int(rec["i_star"][k])), f"step {k}"
             planned = planned or plain.brake_up < 2.0 or plain.brake_down < 2.0
     # The learned plan lowered the braking at some step, so that branch is compared too (the Move to the kinematic
-    # edge has room to spare and brakes at the edge rule's rate throughout).
-    assert planned or name == "move_edge"
+    # edge and the light Lift have room to spare and brake at the edge rule's rate or harder throughout).
+    assert planned or name in ("move_edge", "lift_roomy")

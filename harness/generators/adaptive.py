@@ -37,9 +37,10 @@ rule knows ahead of time how far it can still go and stop:
 2. **Braking done as hard as the edge rule.**  The plan only decides when to start; the path then slows at the
    edge rule's 2 m/s^2, and a joint that cannot give that sets the path (eqs. 6-10).  Slowing at the estimate
    instead (a first version) carried a released Move on into configurations joint 1 could no longer hold.
-3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned, then at the edge
-   rule's 2 m/s^2 or up to TIGHT_MAX times that where the loops' swing leaves room (step 7; a lagging joint at its
-   bound sets the path, eq. 6).  Speeding up within the learned room instead (KAPPA of the least room_i / |m_i|) held
+3. **A gentle start.**  Away from rest the path accelerates at A_PROBE until the slopes are learned (at the edge
+   rule's rate where every joint starts with room for it, TIGHT_ROOM; step 7), then at the edge rule's 2 m/s^2 or
+   up to TIGHT_MAX times that where the loops' swing leaves room (step 7; a lagging joint at its bound sets the
+   path, eq. 6).  Speeding up within the learned room instead (KAPPA of the least room_i / |m_i|) held
    the shipped Lift at 0.85 m/s^2, joint 1 below its bound, and it no longer reached its target within the scenario's
    second.
 4. **Braking is never sped up by a saturated joint.**  While the request is slower than the path (the operator or
@@ -70,19 +71,18 @@ rule knows ahead of time how far it can still go and stop:
 8. **Braking toward a target as hard as the room allows.**  Where the end ahead is the operator's target (no
    holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
    swing of the edge rule's rate), both the share set at rest and this sample's (the swings measured since and the
-   efforts now: a Move at 111 kg, acceptance case 464, braked hard after its swing had grown 3.5-fold and stopped
-   32 mm short with joint 3 at its bound), no applied effort has come within its reserve since rest but while the
-   path sped up (as for the speed-up of step 7: a joint at its bound then lags behind the path, and eq. 6 lets it
-   set the path) and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to its
-   reserve allows with its swing included (:func:`_hard_brake`), up to A_HARD, and slows that fast once the braking
-   is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it keeps
-   that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
+   efforts now), and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room
+   to its reserve allows with its swing included (:func:`_hard_brake`), up to A_HARD, and slows that fast once the
+   braking is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it
+   keeps that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
    2 m/s^2 the braking took 0.44 s of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the
    slopes are learned again from that rest.  Where the share is below 1 the estimate is not trusted: on a Slide
    with joint 1 holding 95 % of its bound (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a
    few samples before), the path braked at 6.2 rad/s^2, joint 1 saturated, and the path ran 45 mrad past its
-   target.  With an effort at its reserve the loops no longer follow: lift_1ms with its fixed tuned gains, joint 1
-   at its bound while cruising, left the path by 7.4 mm braking hard (2.9 mm at the edge rule's braking).
+   target; on the share set at rest alone a Move at 111 kg (acceptance case 464) braked hard after its swing had
+   grown 3.5-fold, and stopped 32 mm short with joint 3 at its bound.  A joint at its bound while the path cruises
+   leaves no room, and this sample's share falls below 1: lift_1ms with its fixed tuned gains, joint 1 cruising at
+   its bound, left the path by 7.4 mm braking hard (3.6 mm at the edge rule's braking).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -357,6 +357,7 @@ class Adaptive(EdgeAware):
         self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
         self._hard = 0.0  # step 8's deceleration (0: none)
         self._due = 0.0  # the direction of a hard stop under way (step 8; 0: none)
+        self._roomy = False  # room for the edge rule's rate at the start, judged before any swing was measured
         self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
     def _learn(self, tau: Triple) -> None:
@@ -499,9 +500,11 @@ class Adaptive(EdgeAware):
         # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
         # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
         near = abs(sd) < V_PLAN * self.s_bar
-        share = self._rate_share(r_fit) if near or self._fast else 0.0
+        share = self._rate_share(r_fit)
         if near:
             self._share, self._fast = share, True
+            if est.swing is None:
+                self._roomy = share >= 1.0
         f = self._share
         g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
         # Speeding up beyond the edge rule's rate on the share of every sample, the swing measured so far: set near
@@ -510,25 +513,24 @@ class Adaptive(EdgeAware):
         # an applied effort has been within its reserve of a bound: a start transient read joint 3 of a Move at
         # 125 kg 40 N m farther from its bound than it was, at its bound, and the wrist was dragged ahead (case
         # 377, 256 mm).  (The share of the applied efforts instead changed the rate every sample with the loops'
-        # swing, and lost five cases.)  An effort at its reserve while the path speeds up does not count: that joint
-        # lags behind the path, and eq. 6 lets it set the path.  What the gate guards against is a joint at its
-        # bound while the path cruises or slows (lift_1ms with its fixed tuned gains, joint 1 at its bound cruising).
-        # Counted while speeding up too, joint 1 of lift_fast at 130 kg touched its reserve in the speed-up, and the
-        # path braked at the edge rule's 2 m/s^2 instead of step 8's (0.817 s to the target for 0.655 s).
-        if sd * est.x_last <= 0.0:
-            for i in range(3):
-                keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
-                if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
-                    self._fast = False
+        # swing, and lost five cases.)  Not counting an effort at its reserve while the path speeds up (a lagging
+        # joint, eq. 6), case 377 ran away again.
+        for i in range(3):
+            keep = RESERVE * (self.tau_max[i] - self.tau_min[i])
+            if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
+                self._fast = False
         a, a_up, a_rate = g * a, (share if self._fast and share > g else g) * a_rate, g * a_rate
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
         est.var_min = VAR_MIN * g * g
         # Speeding up away from rest gently until the slopes are learned; slowing down toward it as the edge rule.
+        # Gently only where a joint has little room at the start: where the room alone (before any swing was
+        # measured) left every joint room for the edge rule's rate, the path starts at that rate, and the start,
+        # ~30 ms at A_PROBE, is a large part of a short path's time (the edge rule runs there at A_RATE throughout).
         if m_fit is None:
             # and, where a joint has less room than the full share needs, no faster than V_PROBE s_bar
             capped = f < 1.0 and abs(sd) >= max(V_PROBE * self.s_bar, math.sqrt(2.0 * a * X_PROBE))
-            away = 0.0 if capped else A_PROBE * g
+            away = 0.0 if capped else (self.a_rate if self._roomy and f >= 1.0 else A_PROBE * g)
         else:
             away = a_up
         up = away if sd >= 0.0 else a_rate
@@ -582,14 +584,18 @@ class Adaptive(EdgeAware):
         hard = self._hard if self._due == d else 0.0
         self._hard = 0.0
         # Step 8 may start: toward a target (no kinematic edge that way) with room for every joint's swing, by the
-        # share set at rest and by this sample's (the swings measured since and the efforts now): on the share at
-        # rest alone, acceptance case 464 (a Move at 111 kg) braked hard after joint 1's swing had grown from 84 to
-        # 291 N m per unit (this sample's share 0.64), joint 3 hit its bound, the path stopped 32 mm short and the arm
-        # crept on too slowly to reach its target.
+        # share set at rest and by this sample's (the swings measured since and the efforts now).  On the share at
+        # rest alone, with a hard stop barred only once an effort came within its reserve, acceptance case 464 (a
+        # Move at 111 kg) braked hard after joint 1's swing had grown from 84 to 291 N m per unit (this sample's
+        # share 0.64), joint 3 hit its bound, the path stopped 32 mm short and the arm crept on too slowly to reach
+        # its target.  That bar (the speed-up's, above) is not needed with this sample's share, which it kept too
+        # cautious: joint 1 of lift_fast at 130 kg touched its reserve while the path sped up (a lagging joint, eq.
+        # 6) and the path then braked at the edge rule's 2 m/s^2 (0.817 s to the target; 0.665 s now).  A joint at
+        # its bound while the path cruises has no room left, and this sample's share falls below 1 (lift_1ms with its
+        # fixed tuned gains, joint 1 cruising at its bound: 3.57 mm off the path, as with the bar).
         may_start = (
             f >= 1.0
             and share >= 1.0
-            and self._fast
             and est.swing is not None
             and math.isfinite(reach)
             and (self._edge_hi is None if d > 0.0 else self._edge_lo is None)

@@ -12,12 +12,12 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told apart), then the plan from the
    holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
    and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
-   are known, then A_RATE; toward rest A_RATE);
+   are known, or A_RATE where the room alone left every joint room for it at the start, then A_RATE; toward rest
+   A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
    there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1, set at rest
-   and this sample's, and no effort at its reserve since rest but while the path sped up, as hard as every joint's
-   room and swing allow, up to A_HARD, slowing that fast once due, and kept once the path relies on it), and the
-   speed-up held to ACC_PER_BRAKE times it;
+   and this sample's, as hard as every joint's room and swing allow, up to A_HARD, slowing that fast once due, and
+   kept once the path relies on it), and the speed-up held to ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -102,6 +102,7 @@ class PlainAdaptive:
         self.var_min = spec.VAR_MIN
         self.share = 1.0  # of the path accelerations
         self.fast = True  # speeding up beyond the edge rule's rate allowed
+        self.roomy = False  # room for the edge rule's rate at the start, before any swing was measured
         self.hard = 0.0  # the deceleration of step 8's braking toward a target (0: none since the last plan)
         self.due = 0.0  # the direction of a hard stop under way (0: none)
 
@@ -232,11 +233,11 @@ class PlainAdaptive:
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
             self.share = self.rate_share(self.r)
             self.fast = True
-        # faster only until an applied effort comes within its reserve of a bound while the path does not speed up,
-        # again from the next rest
-        speeding_up = self.sd * self.x_last > 0.0
-        if not speeding_up and any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
-                                   for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
+            if self.swing is None:  # the share judged from the room alone: room for the edge rule's rate
+                self.roomy = self.share >= 1.0
+        # faster only until an applied effort comes within its reserve of a bound, again from the next rest
+        if any(y[i] >= hi - spec.RESERVE * (hi - lo) or y[i] <= lo + spec.RESERVE * (hi - lo)
+               for i, (lo, hi) in enumerate(zip(self.tau_min, self.tau_max, strict=True))):
             self.fast = False
         slow = min(self.share, 1.0)  # slowing down and braking at no more than the edge rule's
         now = self.rate_share(self.r) if self.fast else slow
@@ -248,7 +249,7 @@ class PlainAdaptive:
         if self.m is None:  # and, with the share below 1, no faster than V_PROBE s_bar
             cap = max(spec.V_PROBE * self.s_bar, math.sqrt(2.0 * a_brake * spec.X_PROBE))
             capped = self.share < 1.0 and abs(self.sd) >= cap
-            away = 0.0 if capped else spec.A_PROBE * slow
+            away = 0.0 if capped else A_RATE if self.roomy and self.share >= 1.0 else spec.A_PROBE * slow
         else:
             away = max(slow, now) * A_RATE  # faster: on this sample's share
         self.acc_up = away if self.sd >= 0.0 else rate
@@ -325,7 +326,7 @@ class PlainAdaptive:
                 self.hi_end = self.s + d * end_x
             else:
                 self.lo_end = self.s + d * end_x
-        elif (self.share >= 1.0 and self.fast and self.swing is not None and self.rate_share(self.r) >= 1.0
+        elif (self.share >= 1.0 and self.swing is not None and self.rate_share(self.r) >= 1.0
               and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
             # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
             # swings measured so far): braking at D moves tau_i by |m_i| D toward
