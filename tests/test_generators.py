@@ -447,8 +447,9 @@ def test_default_rule_learns_its_slopes_before_it_speeds_up_near_a_bound() -> No
 def test_default_rule_brakes_hard_toward_a_target_it_has_room_for() -> None:
     """lift_fast (Lift 0.3 m at s_bar = 1 m/s, 80 kg): braking at the edge rule's 2 m/s^2 took 0.44 s of the
     0.695 s the path needed to reach its target and rest.  Braking toward the target as hard as every joint's room
-    and swing allow (step 8 of harness/generators/adaptive.py), it is there within 1.4 times the time-optimal
-    traversal (0.377 s, tests/test_optimal.py; 1.85 times on the fourth pass), decelerating at more than twice the
+    and swing allow (step 8 of harness/generators/adaptive.py), and speeding up at up to TIGHT_MAX = 3 times the
+    edge rule's rate, it is there within 1.3 times the time-optimal traversal (0.377 s, tests/test_optimal.py; 1.85
+    times on the fourth pass, 1.34 with TIGHT_MAX 2), decelerating at more than twice the
     edge rule's A_BRAKE, no joint saturated."""
     from harness.generators.repaired import A_BRAKE
     from harness.master import run_scenario
@@ -459,7 +460,7 @@ def test_default_rule_brakes_hard_toward_a_target_it_has_room_for() -> None:
     rec = run_scenario(scenario)
     v = judge(rec, scenario)
     assert v.passed, v.failures
-    assert v.time_to_target <= 1.4 * 0.377
+    assert v.time_to_target <= 1.3 * 0.377
     assert np.diff(rec["sd"]).min() / scenario.step < -2.0 * A_BRAKE
     assert not any(rec[f"sat{i}"].any() for i in (1, 2, 3))
 

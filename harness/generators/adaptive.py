@@ -183,9 +183,13 @@ TIGHT_ROOM = 0.3
 """Until a swing has been measured, the share of the path accelerations the rule uses grows from TIGHT_MIN, for a
 joint with RESERVE of its range left to its nearer bound, to 1 at RESERVE + TIGHT_ROOM (the start: a joint holding
 95 % of its bound has ~2 % of its range left)."""
-TIGHT_MAX = 2.0
+TIGHT_MAX = 3.0
 """The largest share, once a swing has been measured: where every joint has room for the swing of a change of
-TIGHT_MAX A_RATE the path speeds up that much faster than the edge rule (it slows down and brakes no harder)."""
+TIGHT_MAX A_RATE the path speeds up that much faster than the edge rule (it slows down and brakes no harder).  At 3
+(2 before the sixth pass) 12 traversal cases got faster and 3 slower: where the first request of 6 m/s^2 brings an
+effort within its reserve the path speeds up at the edge rule's rate from then on (at 2, some of them never came
+there).  Higher was worse before the hard stops were gated by this sample's share: an effort at its reserve then
+barred them too."""
 TIGHT_MIN = 0.05
 """The least share of the path accelerations the rule uses (0.1 m/s^2 of the edge rule's 2)."""
 X_PRIOR = 0.1
