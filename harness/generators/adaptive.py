@@ -504,7 +504,8 @@ class Adaptive(EdgeAware):
         # Near rest only: set while the path moves, a share that fell shrank the braking envelopes under it (with
         # the share set every sample, 78 acceptance cases were lost, most into end stops at the edges).
         near = abs(sd) < V_PLAN * self.s_bar
-        share = self._rate_share(r_fit)
+        # this sample's share: the faster speed-up's rate and step 8's check; neither needs it where both are barred
+        share = self._rate_share(r_fit) if near or self._fast or self._share >= 1.0 else 0.0
         if near:
             self._share, self._fast = share, True
             if est.swing is None:
@@ -589,14 +590,13 @@ class Adaptive(EdgeAware):
         self._hard = 0.0
         # Step 8 may start: toward a target (no kinematic edge that way) with room for every joint's swing, by the
         # share set at rest and by this sample's (the swings measured since and the efforts now).  On the share at
-        # rest alone, with a hard stop barred only once an effort came within its reserve, acceptance case 464 (a
-        # Move at 111 kg) braked hard after joint 1's swing had grown from 84 to 291 N m per unit (this sample's
-        # share 0.64), joint 3 hit its bound, the path stopped 32 mm short and the arm crept on too slowly to reach
-        # its target.  That bar (the speed-up's, above) is not needed with this sample's share, which it kept too
-        # cautious: joint 1 of lift_fast at 130 kg touched its reserve while the path sped up (a lagging joint, eq.
-        # 6) and the path then braked at the edge rule's 2 m/s^2 (0.817 s to the target; 0.665 s now).  A joint at
-        # its bound while the path cruises has no room left, and this sample's share falls below 1 (lift_1ms with its
-        # fixed tuned gains, joint 1 cruising at its bound: 3.57 mm off the path, as with the bar).
+        # rest alone, acceptance case 464 (a Move at 111 kg) braked hard after joint 1's swing had grown from 84 to
+        # 291 N m per unit (this sample's share 0.64), joint 3 hit its bound, the path stopped 32 mm short and the
+        # arm crept on too slowly to reach its target.  A joint at its bound while the path cruises leaves no room,
+        # so this sample's share also bars the hard stop there (lift_1ms with its fixed tuned gains: 3.57 mm off the
+        # path; 8.2 mm without the check).  The speed-up's bar above (an effort at its reserve since rest) is not
+        # used here: joint 1 of lift_fast at 130 kg touches its reserve while the path speeds up (a lagging joint,
+        # eq. 6), and with that bar the path braked at the edge rule's 2 m/s^2 (0.817 s to the target; 0.665 s).
         may_start = (
             f >= 1.0
             and share >= 1.0

@@ -329,8 +329,8 @@ class PlainAdaptive:
         elif (self.share >= 1.0 and self.swing is not None and self.rate_share(self.r) >= 1.0
               and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
             # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
-            # swings measured so far): braking at D moves tau_i by |m_i| D toward
-            # its bound and the loops' swing by swing_i times the change of the path acceleration, D + x_last d
+            # swings measured so far): braking at D moves tau_i by |m_i| D toward its bound and the loops' swing by
+            # swing_i times the change of the path acceleration, D + x_last d
             x, w = d * self.x_last, self.swing
             d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
             d_end = min((room - shrink * end_x - w[i] * x) / (m + w[i]) for i, m, _, room, shrink in rooms)
