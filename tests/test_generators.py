@@ -348,6 +348,26 @@ def roomy_scenario():
     )  # fmt: skip
 
 
+def overshoot_scenario():
+    """Traversal case 139: Move 0.137 m at s_bar = 0.56 m/s, 48 kg, the stick stepped to full, from
+    q = (0.842, 0.897, 0.790).  Joint 1's effort rises as the path brakes (m_1 = -82 N m s^2/m), from ~510 N m;
+    the loops' swing reads 92 N m per unit change of the path acceleration, their overshoot 36."""
+    return acceptance_case(
+        "move_overshoot", "move", 1.0, [0.8421789164666823, 0.8974587893597362, 0.7900267496563909],
+        48.18063421586743, 0.5606084709048879, [[0.0, 0.0], [1e-06, 1.0], [1.0, 1.0]], 0.1371108998181112,
+    )  # fmt: skip
+
+
+def stale_slope_scenario():
+    """Acceptance case 48: Move 0.138 m at s_bar = 1.42 m/s, 71 kg, the stick ramped to full over 0.35 s, from
+    q = (0.760, 0.861, 0.663).  Along the ramp x, s and sd grow together and the slope fit reads joint 1's slope as
+    -38 N m s^2/m where it was -101 (and grows to -90..-144 as the path brakes)."""
+    return acceptance_case(
+        "move_stale", "move", 1.6, [0.7596254761315419, 0.8611083326796014, 0.6626429505600665], 70.88066735841053,
+        1.416569873493291, [[0.0, 0.0], [0.34721876696439397, 1.0], [1.6, 1.0]], 0.1381322300376604,
+    )  # fmt: skip
+
+
 def fixed_1ms_scenario():
     """lift_1ms.toml (h = 1 ms) with its fixed tuned gains (gains/tuned_1ms.toml) for 1.2 s: joint 1 cruises at its
     bound, this sample's share falls below 1 and no hard stop starts (with one, 8.2 mm off the path;
@@ -447,10 +467,10 @@ def test_default_rule_learns_its_slopes_before_it_speeds_up_near_a_bound() -> No
 def test_default_rule_brakes_hard_toward_a_target_it_has_room_for() -> None:
     """lift_fast (Lift 0.3 m at s_bar = 1 m/s, 80 kg): braking at the edge rule's 2 m/s^2 took 0.44 s of the
     0.695 s the path needed to reach its target and rest.  Braking toward the target as hard as every joint's room
-    and swing allow (step 8 of harness/generators/adaptive.py), and speeding up at up to TIGHT_MAX = 3 times the
-    edge rule's rate, it is there within 1.3 times the time-optimal traversal (0.377 s, tests/test_optimal.py; 1.85
-    times on the fourth pass, 1.34 with TIGHT_MAX 2), decelerating at more than twice the
-    edge rule's A_BRAKE, no joint saturated."""
+    and the loops' overshoot allow (step 8 of harness/generators/adaptive.py), and speeding up at up to
+    TIGHT_MAX = 3 times the edge rule's rate, it is there within 1.3 times the time-optimal traversal (0.377 s,
+    tests/test_optimal.py; 1.85 times on the fourth pass, 1.34 with TIGHT_MAX 2), decelerating at more than twice
+    the edge rule's A_BRAKE, no joint saturated."""
     from harness.generators.repaired import A_BRAKE
     from harness.master import run_scenario
     from harness.scenario import Scenario, shipped
@@ -525,6 +545,56 @@ def test_default_rule_starts_at_the_edge_rate_where_every_joint_has_room() -> No
     assert v.time_to_target < 0.235
 
 
+def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels() -> None:
+    """After a change of the path acceleration from 0 to 2 the efforts lag for two samples, then go past the levels
+    they settle at (joint 1 by 50 N m, joint 2 by 40).  The swing (the farthest tau_i - m_i x got from where it
+    settled; no slope is known yet, so m_i = 0) counts the lag too: the whole change of 300 N m, per unit of the
+    step.  The overshoot counts only what went beyond both the effort before the change and the one after."""
+    from harness.generators.adaptive import SETTLE_SAMPLES, Margins
+
+    y0, y1 = (500.0, 800.0, 0.0), (800.0, 500.0, 0.0)
+    est = Margins(1e-3)
+    est.start(y0, 0.0)
+    est.update(0.0, y0, 0.0, None)
+    response = [y0, y0, (850.0, 460.0, 0.0), (840.0, 480.0, 0.0)] + [y1] * SETTLE_SAMPLES
+    for y in response:
+        est.update(2.0, y, 0.0, None)
+    assert est.swing == pytest.approx([150.0, 150.0, 0.0])
+    assert est.overshoot == pytest.approx([25.0, 20.0, 0.0])
+
+
+def test_default_rule_brakes_within_the_loops_overshoot_not_their_swing() -> None:
+    """Traversal case 139 (:func:`overshoot_scenario`): step 8 counted the loops' swing on top of the braking's own
+    change of the effort, and with the lag the swing also counts (92 N m per unit for joint 1, where the efforts go
+    36 beyond their levels) it braked at 2.2 m/s^2 and reached the target after 0.468 s (the bound is 0.325 s,
+    traversal sweep).  Counting the overshoot, it brakes at 2.75 (the path slows at up to HARD_RATE times that),
+    no joint saturated, and is there within 0.455 s."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = overshoot_scenario()
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.time_to_target < 0.455
+    assert np.diff(rec["sd"]).min() / scenario.step < -3.0
+    assert not any(rec[f"sat{i}"].any() for i in (1, 2, 3))
+
+
+def test_default_rule_brakes_hard_by_the_largest_slope_it_has_fitted() -> None:
+    """Acceptance case 48 (:func:`stale_slope_scenario`): braking hard (step 8, KAPPA_HARD = 0.8) by the latest
+    fitted slope of joint 1, -38 N m s^2/m where the braking needs -90 and more, the path started braking late, at
+    4.1 m/s^2; joint 1 saturated and the arm ran away (1680 mm).  By the largest slope fitted since the slopes were
+    learned, it reaches the target, on the path."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = stale_slope_scenario()
+    v = judge(run_scenario(scenario), scenario)
+    assert v.passed, v.failures
+    assert v.target_reached and not v.runaway
+
+
 def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     """Acceptance case 200: Slide -0.059 rad at s_bar = 1.14 rad/s, 91 kg, the stick stepped to full, from
     q = (0.568, 0.757, 1.506), where joint 3 holds 335 of its 412 N m.  The path ran on toward the target planning
@@ -554,6 +624,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
         "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing", "lift_roomy", "lift_1ms_fixed",
+        "move_overshoot",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -577,6 +648,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "move_swing": swing_scenario,
         "lift_roomy": roomy_scenario,
         "lift_1ms_fixed": fixed_1ms_scenario,
+        "move_overshoot": overshoot_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
@@ -589,7 +661,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate; lift_1ms_fixed
     # cruises with joint 1 at its bound and starts none).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",
-                   "lift_roomy")  # fmt: skip
+                   "lift_roomy", "move_overshoot")  # fmt: skip
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)

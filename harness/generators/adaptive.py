@@ -72,9 +72,14 @@ rule knows ahead of time how far it can still go and stop:
    holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
    swing of the edge rule's rate), both the share set at rest and this sample's (the swings measured since and the
    efforts now), and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room
-   to its reserve allows with its swing included (:func:`_hard_brake`), up to A_HARD, and slows that fast once the
-   braking is due.  Once the path relies on it (the plan's own braking could no longer stop it before the end) it
-   keeps that deceleration until rest, also where a nearer end appears or the conditions fail.  At the edge rule's
+   to its reserve allows with the loops' overshoot included (:func:`_hard_brake`), up to A_HARD, and slows that
+   fast once the braking is due.  The overshoot is how far the efforts went beyond both where they were before a
+   change of the path acceleration and where they settled after it, per unit of the change, the largest seen: the
+   swing of step 7 also counts the lag toward the new level (on the safe side of it), and counted on top of the
+   braking's own m_i D it held traversal case 139 (a Move at 48 kg; joint 1's swing 92, its overshoot 36 N m per
+   m/s^2) to 2.2 m/s^2 (0.468 s to the target; 0.443 s at 2.75).  Once the path relies on it (the plan's own
+   braking could no longer stop it before the end) it keeps that deceleration until rest, also where a nearer end
+   appears or the conditions fail.  At the edge rule's
    2 m/s^2 the braking took 0.44 s of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the
    slopes are learned again from that rest.  Where the share is below 1 the estimate is not trusted: on a Slide
    with joint 1 holding 95 % of its bound (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a
@@ -223,10 +228,13 @@ late."""
 X_PROBE = 1e-3
 """The distance (m or rad) within which the path capped by V_PROBE can always stop at the braking it assumes: the
 cap is at least sqrt(2 a X_PROBE) (0.039 m/s on case 43, which fell from 0.087)."""
-A_HARD = 12.0
-"""The hardest braking toward a target (step 8; units of s per s^2): six times the edge rule's A_BRAKE."""
-KAPPA_HARD = 0.6
-"""Step 8 plans with this share of the deceleration the room and the swing allow (KAPPA of step 1)."""
+A_HARD = 20.0
+"""The hardest braking toward a target (step 8; units of s per s^2): ten times the edge rule's A_BRAKE.  At 12 (before
+step 8 counted the overshoot instead of the swing) it set lift_fast's braking at 0 and 80 kg."""
+KAPPA_HARD = 0.8
+"""Step 8 plans with this share of the deceleration the room and the overshoot allow, each joint's slope the largest
+fitted since the slopes were learned.  At 0.8 with the latest slope, acceptance case 48 ran away (below, in
+:meth:`Adaptive._plan`); at 1 acceptance case 33 (a Slide at 93 kg) left the path by 66 mm."""
 HARD_RATE = 1.25
 """Once step 8's braking is due, the path may slow at this many times its deceleration, so that the braking
 envelope, not the rate limit, sets the speed."""
@@ -249,13 +257,19 @@ class Margins:
         self.r: list[float] | None = None
         self.x_last = 0.0
         self.quiet = 0
+        self.m_peak = [0.0, 0.0, 0.0]  # the largest |m_i| fitted since the slopes were (last) learned
         # The loops' swing: per joint the farthest y_i - m_i x got from where it settled after a change of x, per
-        # unit of that change, the largest seen (None until one has been seen).
+        # unit of that change, the largest seen (None until one has been seen); and their overshoot: how far y_i
+        # went beyond both the effort before the change and the one it settled at (step 8).
         self.swing: list[float] | None = None
+        self.overshoot: list[float] | None = None
         self.var_min = VAR_MIN  # the least variance of x for the slope fit; the rule scales it with its rates
         self._window = 0
         self._step = 0.0
         self._seen: list[list[float]] = []
+        self._y_prev: Sequence[float] = (0.0, 0.0, 0.0)  # the efforts of the last sample
+        self._y_from: Sequence[float] = (0.0, 0.0, 0.0)  # and of the one before the change watched
+        self._seen_y: list[Sequence[float]] = []
 
     def start(self, y: Sequence[float], s: float) -> None:
         """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry) and path
@@ -266,6 +280,7 @@ class Margins:
         self.wx = self.wxx = self.wxs = 0.0
         self.wxy = [0.0, 0.0, 0.0]
         self.r = list(y)
+        self._y_prev = tuple(y)
 
     def update(self, x: float, y: Sequence[float], s: float, drift: Sequence[float] | None) -> None:
         """One sample: path acceleration x, efforts y at path parameter s; ``drift`` the d r_i / ds measured so
@@ -277,14 +292,21 @@ class Margins:
         step = abs(x - self.x_last)
         if step > SWING_STEP:
             if self._window == 0 or step > self._step:
-                self._step, self._seen = step, []
+                self._step, self._seen, self._seen_y, self._y_from = step, [], [], self._y_prev
             self._window = SETTLE_SAMPLES
         if self._window > 0:
             self._seen.append(now)
+            self._seen_y.append(tuple(y))
             self._window -= 1
             if self._window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self._seen) / self._step for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
+                over = []
+                for i in range(3):
+                    lo, hi = min(self._y_from[i], y[i]), max(self._y_from[i], y[i])
+                    over.append(max(max(v[i] - hi, lo - v[i]) for v in self._seen_y) / self._step)
+                self.overshoot = over if self.overshoot is None else [max(self.overshoot[i], over[i]) for i in range(3)]
+        self._y_prev = tuple(y)
         # The loops take ~30 ms to settle after the path acceleration changes (the efforts swing +-50 N m while
         # they do); samples from that time would bend the slope fit, so it skips them.
         if step > X_STEP:
@@ -316,6 +338,7 @@ class Margins:
             c = self.wxs / self.w - mean_x * self.ws / self.w
             g = drift or (0.0, 0.0, 0.0)
             self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * c) / var for i in range(3)]
+            self.m_peak = [max(self.m_peak[i], abs(self.m[i])) for i in range(3)]
 
 
 class Adaptive(EdgeAware):
@@ -551,6 +574,7 @@ class Adaptive(EdgeAware):
                 # rad/s^2 for 136, and the share that followed (0.57) could not stop the path before joint 3's
                 # holding end: it ran away.
                 est.m, self._hard = None, 0.0
+                est.m_peak = [0.0, 0.0, 0.0]
             # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
             # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
             # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);
@@ -635,9 +659,13 @@ class Adaptive(EdgeAware):
                 shrink = max(room / X_PRIOR, DRIFT_PRIOR * span)
             k = 1.0 / abs(m)
             lines.append((i, room * k, room_now * k, room_swing * k, shrink * k))
+            # Step 8 brakes by the largest |m_i| fitted since the slopes were learned, not the latest: along a ramped
+            # stick x, s and sd grow together and the fit of acceptance case 48 (a Move at 71 kg) read joint 1's slope
+            # as -38 N m s^2/m where it had been -101 and grew to -90..-144 as the path braked; at KAPPA_HARD 0.8 the
+            # path braked late at 4.1 m/s^2, joint 1 saturated and the arm ran away.
             if may_start:  # |m_i|, the room to the reserve from the effort now and from the holding effort, shrink
                 now_keep = hi - keep - r_fit[i] if -d * m > 0.0 else r_fit[i] - lo - keep
-                rooms.append((i, abs(m), now_keep, room, shrink))
+                rooms.append((i, est.m_peak[i], now_keep, room, shrink))
         for i, b0, _, _, slope in lines:
             if slope > 0.0:
                 x_min = (b0 - D_MIN) / slope  # where this joint's braking falls to D_MIN
@@ -656,8 +684,8 @@ class Adaptive(EdgeAware):
         if end_x < reach:
             self._set_end(s + d * end_x, d, why)
         elif rooms:
-            # Step 8: toward a target, with room for every joint's swing, as hard as the room and the swing allow.
-            fresh = _hard_brake(rooms, est.swing, d * est.x_last, end_x)
+            # Step 8: toward a target, with room for every joint's swing, as hard as the room and the overshoot allow.
+            fresh = _hard_brake(rooms, est.overshoot, d * est.x_last, end_x)
             if fresh > hard:
                 hard = A_HARD if fresh > A_HARD else fresh
         if hard > brake:
@@ -720,17 +748,17 @@ class Adaptive(EdgeAware):
 
 
 def _hard_brake(
-    rooms: Sequence[tuple[int, float, float, float, float]], swing: Sequence[float], x_along: float, end_x: float
+    rooms: Sequence[tuple[int, float, float, float, float]], over: Sequence[float], x_along: float, end_x: float
 ) -> float:
-    """Step 8: the deceleration D toward an end end_x ahead that keeps every joint within its reserve, its swing
-    included.  Braking at D from the path acceleration x_along (in the direction of motion) moves tau_i by |m_i| D
-    toward the bound on the braking side and the loops swing it by up to swing_i (D + x_along) more, so joint i
-    allows D <= (room_i - swing_i x_along) / (|m_i| + swing_i); judged from the effort now at the start and from
+    """Step 8: the deceleration D toward an end end_x ahead that keeps every joint within its reserve, the loops'
+    overshoot included.  Braking at D from the path acceleration x_along (in the direction of motion) moves tau_i by
+    |m_i| D toward the bound on the braking side and the loops carry it up to over_i (D + x_along) beyond, so joint
+    i allows D <= (room_i - over_i x_along) / (|m_i| + over_i); judged from the effort now at the start and from
     the holding effort, its room shrunk by the drift, at the end; KAPPA_HARD of the mean of the two (the trapezoid
     of step 1).  ``rooms``: per joint (i, |m_i|, room now, holding room, shrink per unit path)."""
     d_now = d_end = math.inf
     for i, m, now, room, shrink in rooms:
-        w = swing[i]
+        w = over[i]
         d_now = min(d_now, (now - w * x_along) / (m + w))
         d_end = min(d_end, (room - shrink * end_x - w * x_along) / (m + w))
     return KAPPA_HARD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))

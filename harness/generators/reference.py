@@ -16,8 +16,9 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
    there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1, set at rest
-   and this sample's, as hard as every joint's room and swing allow, up to A_HARD, slowing that fast once due, and
-   kept once the path relies on it), and the speed-up held to ACC_PER_BRAKE times it;
+   and this sample's, as hard as every joint's room and the loops' overshoot allow at the largest slope fitted, up
+   to A_HARD, slowing that fast once due, and kept once the path relies on it), and the speed-up held to
+   ACC_PER_BRAKE times it;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -87,6 +88,7 @@ class PlainAdaptive:
         self.r: list[float] | None = None
         self.x_last = 0.0
         self.quiet = 0
+        self.m_peak = [0.0, 0.0, 0.0]  # the largest |m_i| fitted since the slopes were (last) learned
         self.dw = self.ds = self.dss = self.dv = self.dvv = self.dsv = 0.0
         self.dr = [0.0, 0.0, 0.0]
         self.dsr = [0.0, 0.0, 0.0]
@@ -99,6 +101,10 @@ class PlainAdaptive:
         self.window = 0  # samples left of the swing being watched
         self.step_size = 0.0
         self.seen: list[list[float]] = []
+        self.overshoot: list[float] | None = None  # beyond the efforts before and after a change, per unit change
+        self.seen_y: list[Triple] = []
+        self.y_from: Triple = (0.0, 0.0, 0.0)  # the efforts before the change watched
+        self.y_last: Triple = (0.0, 0.0, 0.0)
         self.var_min = spec.VAR_MIN
         self.share = 1.0  # of the path accelerations
         self.fast = True  # speeding up beyond the edge rule's rate allowed
@@ -113,6 +119,7 @@ class PlainAdaptive:
         self.ws = spec.REST_WEIGHT * self.s
         self.wx = self.wxx = self.wxs = 0.0
         self.wxy = [0.0, 0.0, 0.0]
+        self.y_last = y
 
     def fit(self, x: float, y: Triple) -> None:
         """One sample (path acceleration x, efforts y) of the fit of m_i and r_i."""
@@ -123,14 +130,22 @@ class PlainAdaptive:
         # the loops' swing: after a change of x, how far y_i - m_i x gets from where it settles, per unit change
         if abs(x - self.x_last) > spec.SWING_STEP:
             if self.window == 0 or abs(x - self.x_last) > self.step_size:
-                self.step_size, self.seen = abs(x - self.x_last), []
+                self.step_size, self.seen, self.seen_y, self.y_from = abs(x - self.x_last), [], [], self.y_last
             self.window = spec.SETTLE_SAMPLES
         if self.window > 0:
             self.seen.append(now)
+            self.seen_y.append(y)
             self.window -= 1
             if self.window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self.seen) / self.step_size for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
+                # the overshoot: how far the efforts went beyond both where they were before the change and where
+                # they settled
+                band = [(min(self.y_from[i], y[i]), max(self.y_from[i], y[i])) for i in range(3)]
+                over = [max(max(v[i] - band[i][1], band[i][0] - v[i]) for v in self.seen_y) / self.step_size
+                        for i in range(3)]  # fmt: skip
+                self.overshoot = over if self.overshoot is None else [max(self.overshoot[i], over[i]) for i in range(3)]
+        self.y_last = y
         if abs(x - self.x_last) > spec.X_STEP:
             self.quiet = spec.SETTLE_SAMPLES
         self.x_last = x
@@ -152,6 +167,7 @@ class PlainAdaptive:
             cov_xs = self.wxs / self.w - mean_x * self.ws / self.w
             g = self.drift_held or self.drift or [0.0, 0.0, 0.0]
             self.m = [((self.wxy[i] / self.w - mean_x * self.wy[i] / self.w) - g[i] * cov_xs) / var for i in range(3)]
+            self.m_peak = [max(self.m_peak[i], abs(self.m[i])) for i in range(3)]
 
     def sample(self, y: Triple) -> None:
         x = (self.sd - self.sd_sampled) / (self.period * self.h)
@@ -258,7 +274,7 @@ class PlainAdaptive:
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
             # at rest after a hard stop toward a target, the slopes are learned again from this rest
             if self.sd == 0.0 and self.hard > 0.0:
-                self.m, self.hard = None, 0.0
+                self.m, self.hard, self.m_peak = None, 0.0, [0.0, 0.0, 0.0]
             # near rest: the holding ends both ways, from the efforts now
             for d in (1.0, -1.0):
                 base = self.base_hi if d > 0.0 else self.base_lo
@@ -312,7 +328,9 @@ class PlainAdaptive:
             room_now = hi - swing - self.r[i] if toward_hi else self.r[i] - lo - swing  # velocity terms included
             k = 1.0 / abs(m)
             braking.append((room * k, room_now * k, room_swing * k, shrink * k))
-            rooms.append((i, abs(m), hi - keep - self.r[i] if toward_hi else self.r[i] - lo - keep, room, shrink))
+            # step 8 brakes by the largest |m_i| fitted since the slopes were learned
+            now_keep = hi - keep - self.r[i] if toward_hi else self.r[i] - lo - keep
+            rooms.append((i, self.m_peak[i], now_keep, room, shrink))
         # where the path can still stop: to the reserve, from the holding effort; how hard it brakes: to the swing,
         # from the effort now at the start and the holding effort at the end
         for b0, _, _, slope in braking:
@@ -329,9 +347,9 @@ class PlainAdaptive:
         elif (self.share >= 1.0 and self.swing is not None and self.rate_share(self.r) >= 1.0
               and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
             # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
-            # swings measured so far): braking at D moves tau_i by |m_i| D toward its bound and the loops' swing by
-            # swing_i times the change of the path acceleration, D + x_last d
-            x, w = d * self.x_last, self.swing
+            # swings measured so far): braking at D moves tau_i by |m_i| D toward its bound and the loops' overshoot
+            # by overshoot_i times the change of the path acceleration, D + x_last d
+            x, w = d * self.x_last, self.overshoot
             d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
             d_end = min((room - shrink * end_x - w[i] * x) / (m + w[i]) for i, m, _, room, shrink in rooms)
             fresh = spec.KAPPA_HARD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
