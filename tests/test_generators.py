@@ -490,7 +490,7 @@ def test_default_rule_brakes_hard_after_a_joint_lagged_at_its_bound() -> None:
     joint, eq. 6), not while it cruises.  A rule that starts no hard stop after any effort at its reserve braked at
     the edge rule's 2 m/s^2 and reached the target after 0.817 s, 1.57 times the time-optimal traversal (0.520 s,
     tests/test_optimal.py).  Judging the room for the swing from the efforts of each sample instead, it brakes at
-    step 8's deceleration and is there within 1.35 times the bound (0.665 s)."""
+    step 8's deceleration and is there within 1.35 times the bound (0.653 s), no joint saturated while it brakes."""
     from harness.generators.adaptive import RESERVE
     from harness.generators.repaired import A_BRAKE
     from harness.master import run_scenario
@@ -509,6 +509,10 @@ def test_default_rule_brakes_hard_after_a_joint_lagged_at_its_bound() -> None:
     assert np.any(near & (sdd > 0.0)), "joint 1 should come within its reserve while the path speeds up"
     assert v.time_to_target <= 1.35 * 0.520
     assert np.diff(rec["sd"]).min() / scenario.step < -2.0 * A_BRAKE
+    # and no joint saturates while the path brakes (from its top speed until rest): braking harder while the loops
+    # still swung from the last change of the deceleration drove joint 1 to both its bounds and joint 3 to its own
+    braking = (np.arange(len(rec)) > np.argmax(rec["sd"])) & (rec["sd"] > 0.0)
+    assert not any(rec[f"sat{i}"][braking].any() for i in (1, 2, 3))
 
 
 def test_default_rule_starts_no_hard_stop_the_swing_has_outgrown() -> None:
@@ -567,8 +571,8 @@ def test_default_rule_brakes_within_the_loops_overshoot_not_their_swing() -> Non
     """Traversal case 139 (:func:`overshoot_scenario`): step 8 counted the loops' swing on top of the braking's own
     change of the effort, and with the lag the swing also counts (92 N m per unit for joint 1, where the efforts go
     36 beyond their levels) it braked at 2.2 m/s^2 and reached the target after 0.468 s (the bound is 0.325 s,
-    traversal sweep).  Counting the overshoot, it brakes at 2.75 (the path slows at up to HARD_RATE times that),
-    no joint saturated, and is there within 0.455 s."""
+    traversal sweep).  Counting the overshoot, it brakes at 2.8-2.9, no joint saturated, and is there within
+    0.455 s (0.437)."""
     from harness.master import run_scenario
     from harness.verdict import judge
 
@@ -577,7 +581,7 @@ def test_default_rule_brakes_within_the_loops_overshoot_not_their_swing() -> Non
     v = judge(rec, scenario)
     assert v.passed, v.failures
     assert v.time_to_target < 0.455
-    assert np.diff(rec["sd"]).min() / scenario.step < -3.0
+    assert np.diff(rec["sd"]).min() / scenario.step < -2.5
     assert not any(rec[f"sat{i}"].any() for i in (1, 2, 3))
 
 
@@ -602,8 +606,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     reserve in the braking's first swing, and a rule that started no hard stop after that left the path 0.016 rad from
     the target at 0.42 rad/s with 2 rad/s^2 to stop in: it ran past and into an end stop.  Kept once the path
     relies on it, the braking stops it at the target, within 0.35 s (0.378 s braking at the edge rule's 2
-    rad/s^2).  At its target the run reports no edge, though the generator reports the end it stands at (a joint
-    saturated as the path came to rest)."""
+    rad/s^2).  At its target the run reports no edge."""
     from harness.master import run_scenario
     from harness.verdict import judge
 
@@ -616,7 +619,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     v = judge(rec, scenario)
     assert v.passed, v.failures
     assert v.target_reached and v.time_to_target < 0.35
-    assert rec.segments[-1].edge is not None and not v.stopped_at_edge
+    assert not v.stopped_at_edge
 
 
 @pytest.mark.parametrize(

@@ -71,23 +71,23 @@ rule knows ahead of time how far it can still go and stop:
 8. **Braking toward a target as hard as the room allows.**  Where the end ahead is the operator's target (no
    holding or braking end before it, no kinematic edge), the share is at least 1 (every joint has room for the
    swing of the edge rule's rate), both the share set at rest and this sample's (the swings measured since and the
-   efforts now), and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room
-   to its reserve allows with the loops' overshoot included (:func:`_hard_brake`), up to A_HARD, and slows that
-   fast once the braking is due.  The overshoot is how far the efforts went beyond both where they were before a
-   change of the path acceleration and where they settled after it, per unit of the change, the largest seen: the
-   swing of step 7 also counts the lag toward the new level (on the safe side of it), and counted on top of the
-   braking's own m_i D it held traversal case 139 (a Move at 48 kg; joint 1's swing 92, its overshoot 36 N m per
-   m/s^2) to 2.2 m/s^2 (0.468 s to the target; 0.443 s at 2.75).  Once the path relies on it (the plan's own
-   braking could no longer stop it before the end) it keeps that deceleration until rest, also where a nearer end
-   appears or the conditions fail.  At the edge rule's
-   2 m/s^2 the braking took 0.44 s of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the
-   slopes are learned again from that rest.  Where the share is below 1 the estimate is not trusted: on a Slide
-   with joint 1 holding 95 % of its bound (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a
-   few samples before), the path braked at 6.2 rad/s^2, joint 1 saturated, and the path ran 45 mrad past its
-   target; on the share set at rest alone a Move at 111 kg (acceptance case 464) braked hard after its swing had
-   grown 3.5-fold, and stopped 32 mm short with joint 3 at its bound.  A joint at its bound while the path cruises
-   leaves no room, and this sample's share falls below 1: lift_1ms with its fixed tuned gains, joint 1 cruising at
-   its bound, left the path by 7.4 mm braking hard (3.6 mm at the edge rule's braking).
+   efforts now), and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to
+   its reserve allows with the loops' overshoot included (:func:`_hard_brake`), up to A_HARD, and slows that fast
+   once the braking is due (harder once it is only as far as the room allows from a pause).  The overshoot is how far
+   the efforts went beyond both where they were before a change of the path acceleration and where they settled after
+   it, per unit of the change, the largest seen: the swing of step 7 also counts the lag toward the new level (on the
+   safe side of it), and counted on top of the braking's own m_i D it held traversal case 139 (a Move at 48 kg; joint
+   1's swing 92, its overshoot 36 N m per m/s^2) to 2.2 m/s^2 (0.468 s to the target; 0.437 s at 2.8-2.9).  Once the
+   path relies on it (the plan's own braking could no longer stop it before the end) it keeps that deceleration until
+   rest, also where a nearer end appears or the conditions fail.  At the edge rule's 2 m/s^2 the braking took 0.44 s
+   of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the slopes are learned again from that
+   rest.  Where the share is below 1 the estimate is not trusted: on a Slide with joint 1 holding 95 % of its bound
+   (traversal case 188) the fit read joint 1's slope as 4 N m s^2/rad (25 a few samples before), the path braked at
+   6.2 rad/s^2, joint 1 saturated, and the path ran 45 mrad past its target; on the share set at rest alone a Move at
+   111 kg (acceptance case 464) braked hard after its swing had grown 3.5-fold, and stopped 32 mm short with joint 3
+   at its bound.  A joint at its bound while the path cruises leaves no room, and this sample's share falls below 1:
+   lift_1ms with its fixed tuned gains, joint 1 cruising at its bound, left the path by 7.4 mm braking hard (3.6 mm
+   at the edge rule's braking).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -685,7 +685,15 @@ class Adaptive(EdgeAware):
             self._set_end(s + d * end_x, d, why)
         elif rooms:
             # Step 8: toward a target, with room for every joint's swing, as hard as the room and the overshoot allow.
-            fresh = _hard_brake(rooms, est.overshoot, d * est.x_last, end_x)
+            # A hard stop under way brakes harder only as far as the room allows from a path acceleration of 0: on
+            # the envelope of a harder deceleration the path would stop short, so it first stops braking (a change
+            # of its acceleration back to 0) and then brakes harder.  Raised as though it went from the deceleration
+            # under way to the harder one at once, lift_fast at 130 kg braked at 11, 14.5 and then 15.7 m/s^2 within
+            # 25 ms, joint 1 swung from its upper bound to its lower one and back and joint 3 reached its bound; so
+            # raised only once the loops had settled, acceptance case 396 (a Slide at 42 kg) drove joints 1 and 3
+            # into their bounds in the pause and left the path by 3.8 mm; never raised, the traversal median rose
+            # from 1.43 to 1.50.
+            fresh = _hard_brake(rooms, est.overshoot, d * est.x_last if hard == 0.0 else 0.0, end_x)
             if fresh > hard:
                 hard = A_HARD if fresh > A_HARD else fresh
         if hard > brake:

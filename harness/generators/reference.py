@@ -348,8 +348,9 @@ class PlainAdaptive:
               and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
             # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
             # swings measured so far): braking at D moves tau_i by |m_i| D toward its bound and the loops' overshoot
-            # by overshoot_i times the change of the path acceleration, D + x_last d
-            x, w = d * self.x_last, self.overshoot
+            # by overshoot_i times the change of the path acceleration, D + x_last d (a hard stop under way: D, from
+            # the pause it makes before braking harder)
+            x, w = (d * self.x_last if held == 0.0 else 0.0), self.overshoot
             d_now = min((now - w[i] * x) / (m + w[i]) for i, m, now, _, _ in rooms)
             d_end = min((room - shrink * end_x - w[i] * x) / (m + w[i]) for i, m, _, room, shrink in rooms)
             fresh = spec.KAPPA_HARD * 0.5 * (max(d_now, 0.0) + max(d_end, 0.0))
