@@ -606,7 +606,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     reserve in the braking's first swing, and a rule that started no hard stop after that left the path 0.016 rad from
     the target at 0.42 rad/s with 2 rad/s^2 to stop in: it ran past and into an end stop.  Kept once the path
     relies on it, the braking stops it at the target, within 0.35 s (0.378 s braking at the edge rule's 2
-    rad/s^2).  At its target the run reports no edge."""
+    rad/s^2).  At its target neither the run nor the generator reports an edge."""
     from harness.master import run_scenario
     from harness.verdict import judge
 
@@ -619,7 +619,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     v = judge(rec, scenario)
     assert v.passed, v.failures
     assert v.target_reached and v.time_to_target < 0.35
-    assert not v.stopped_at_edge
+    assert rec.segments[-1].edge is None and not v.stopped_at_edge
 
 
 @pytest.mark.parametrize(

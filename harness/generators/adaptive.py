@@ -282,6 +282,10 @@ class Margins:
         self.r = list(y)
         self._y_prev = tuple(y)
 
+    def relearn(self) -> None:
+        """Forget the slopes (and the largest fitted): they are learned again from the next rest."""
+        self.m, self.m_peak = None, [0.0, 0.0, 0.0]
+
     def update(self, x: float, y: Sequence[float], s: float, drift: Sequence[float] | None) -> None:
         """One sample: path acceleration x, efforts y at path parameter s; ``drift`` the d r_i / ds measured so
         far (None: not yet)."""
@@ -573,8 +577,8 @@ class Adaptive(EdgeAware):
                 # Slide at 122 kg) as -451 for -107 N m s^2/rad, the loops' swing at the next start as 804 N m per
                 # rad/s^2 for 136, and the share that followed (0.57) could not stop the path before joint 3's
                 # holding end: it ran away.
-                est.m, self._hard = None, 0.0
-                est.m_peak = [0.0, 0.0, 0.0]
+                est.relearn()
+                self._hard = 0.0
             # Near rest the braking estimates say little, but where the arm can still be held does not depend on the
             # speed: the holding ends are planned both ways from the efforts now.  Kept from the last plan instead,
             # an end that a transient had put at the start held a 39 kg Lift there for good (acceptance case 458);
@@ -763,7 +767,7 @@ def _hard_brake(
     |m_i| D toward the bound on the braking side and the loops carry it up to over_i (D + x_along) beyond, so joint
     i allows D <= (room_i - over_i x_along) / (|m_i| + over_i); judged from the effort now at the start and from
     the holding effort, its room shrunk by the drift, at the end; KAPPA_HARD of the mean of the two (the trapezoid
-    of step 1).  ``rooms``: per joint (i, |m_i|, room now, holding room, shrink per unit path)."""
+    of step 1).  ``rooms``: per joint (i, the largest |m_i| fitted, room now, holding room, shrink per unit path)."""
     d_now = d_end = math.inf
     for i, m, now, room, shrink in rooms:
         w = over[i]
