@@ -567,6 +567,65 @@ def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels
     assert est.overshoot == pytest.approx([25.0, 20.0, 0.0])
 
 
+def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -> None:
+    """Step 9 by hand: speeding up at a in direction d moves tau_i from r_i by d m_i a; each joint allows its room
+    to its reserve (RESERVE of its range) over the largest slope fitted, the path the least of them, up to A_HARD,
+    both ways at rest.  And the ramp: from the path acceleration now (or the edge rule's 2 m/s^2) up by at most
+    JERK per second and by the distance to the rate asked for over T_RAMP."""
+    from harness.generators.adaptive import A_HARD, BLOCK, JERK, RESERVE, T_RAMP, Adaptive
+    from harness.kinematics import forward
+    from harness.primitives import make_primitive
+
+    prim = make_primitive("lift", geom, forward(geom, (1.0, 0.75, 0.5708)))
+    rule = Adaptive(prim, 1.0, 5e-5, (-0.3, 0.3), tau_min=(-1000.0, -3000.0, -400.0), tau_max=(1000.0, 3000.0, 400.0))
+    m, m_peak, r = (48.0, -72.0, 0.5), (50.0, 80.0, 0.5), (561.0, 860.0, 390.0)
+    up = min((1000.0 - RESERVE * 2000.0 - 561.0) / 50.0, (860.0 + 3000.0 - RESERVE * 6000.0) / 80.0)
+    down = min((561.0 + 1000.0 - RESERVE * 2000.0) / 50.0, (3000.0 - RESERVE * 6000.0 - 860.0) / 80.0)
+    assert rule._room_rate(m, m_peak, r, 0.5) == pytest.approx(up)  # joint 1: 409 N m over 50
+    assert rule._room_rate(m, m_peak, r, -0.5) == pytest.approx(min(down, A_HARD))  # A_HARD binds
+    assert rule._room_rate(m, m_peak, r, 0.0) == pytest.approx(up)
+    # joint 3 (its slope below M_MIN of its range) does not limit it, though it stands within its reserve
+    assert 400.0 - RESERVE * 800.0 < r[2]
+
+    assert rule._ramp(1.5, 1.0) == 1.5  # up to the edge rule's rate at once
+    assert rule._ramp(2.15, 0.0) == pytest.approx(2.0 + 0.15 * BLOCK / T_RAMP)  # from it, by the distance over T_RAMP
+    assert rule._ramp(20.0, 0.0) == pytest.approx(2.0 + JERK * BLOCK)  # and by at most JERK
+    assert rule._ramp(20.0, 5.0) == pytest.approx(5.0 + JERK * BLOCK)  # from the path acceleration now
+    assert rule._ramp(5.5, 5.0) == pytest.approx(5.0 + 0.5 * BLOCK / T_RAMP)
+    assert rule._ramp(4.0, 5.0) == 4.0  # never held above the rate asked for
+
+
+def test_default_rule_is_within_the_time_optimal_bound_on_the_lift_case() -> None:
+    """The issue's Lift case, lift_fast at 80 kg (bound 0.377 s, README "optimal" table): within 1.2 times the bound
+    (0.444 s; 0.474 s before step 9).  The speed-up beyond the edge rule's 2 m/s^2 is ramped in, by at most JERK per
+    second, it reaches 6 m/s^2 (the seventh pass stepped to 4 and 6), and no joint comes within its reserve while
+    the path speeds up: stepped at once, the first request carried joint 1 from 561 to 949 N m for a level of 754."""
+    from harness.generators.adaptive import BLOCK, JERK, RESERVE
+    from harness.master import run_scenario, tau_bounds
+    from harness.plant import Plant
+    from harness.scenario import Scenario, shipped
+    from harness.verdict import judge
+
+    scenario = Scenario.load(shipped("lift_fast"))
+    assert scenario.parameters["m_payload"] == 80.0
+    rec = run_scenario(scenario)
+    v = judge(rec, scenario)
+    assert v.passed, v.failures
+    assert v.time_to_target <= 1.2 * 0.377
+    n = round(BLOCK / scenario.step)
+    x = np.diff(rec["sd"][::n]) / BLOCK  # the path acceleration over each millisecond
+    assert x.max() > 6.0
+    rise = np.diff(x)[x[:-1] >= 2.0]
+    assert rise.max() <= JERK * BLOCK + 1e-9
+    with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
+        lo, hi = tau_bounds(plant)
+    speeding = np.flatnonzero(np.diff(rec["sd"]) > 0.0)
+    for i in range(3):
+        keep = RESERVE * (hi[i] - lo[i])
+        tau = rec[f"tau{i + 1}"][speeding + 1]
+        assert tau.max() < hi[i] - keep and tau.min() > lo[i] + keep
+
+
 def test_default_rule_brakes_within_the_loops_overshoot_not_their_swing() -> None:
     """Traversal case 139 (:func:`overshoot_scenario`): step 8 counted the loops' swing on top of the braking's own
     change of the effort, and with the lag the swing also counts (92 N m per unit for joint 1, where the efforts go

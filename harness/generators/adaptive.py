@@ -88,6 +88,17 @@ rule knows ahead of time how far it can still go and stop:
    at its bound.  A joint at its bound while the path cruises leaves no room, and this sample's share falls below 1:
    lift_1ms with its fixed tuned gains, joint 1 cruising at its bound, left the path by 7.4 mm braking hard (3.6 mm
    at the edge rule's braking).
+9. **Speeding up as hard as the room allows, ramped in.**  Where step 7 lets the path speed up faster than the edge
+   rule, it does so up to what every joint's room to its reserve allows on the side the speed-up pushes it, at the
+   largest slope fitted (up to A_HARD; :meth:`Adaptive._room_rate`), and beyond the edge rule's rate the path
+   acceleration is ramped in (:meth:`Adaptive._ramp`): it rises by at most JERK per second and approaches its
+   target with the time constant T_RAMP, so the loops follow it instead of overshooting it.  Stepped at once, the
+   first request of 6 m/s^2 on lift_fast (80 kg) carried joint 1 from 561 to 949 N m for a level of 754, and a
+   larger one brought it within its reserve, after which the path speeds up at the edge rule's rate (step 7's
+   bar); ramped in, joint 1 holds 870 N m at 6.3 m/s^2 and the path is within 1.5 mm of the target after 0.444 s
+   (0.474 s before, 1.18 times the bound).  Once the braking is planned, the speed-up is held to ACC_PER_BRAKE
+   times the plan's deceleration before step 1 caps it at the edge rule's 2 m/s^2: the capped one held lift_fast
+   to 4 m/s^2 until its drift was known (~10 mm of path).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -111,6 +122,8 @@ __all__ = [
     "DRIFT_SPREAD",
     "D_MIN",
     "HARD_RATE",
+    "HARD_SHARE",
+    "JERK",
     "KAPPA",
     "KAPPA_HARD",
     "M_MIN",
@@ -125,6 +138,7 @@ __all__ = [
     "TIGHT_MIN",
     "TIGHT_ROOM",
     "T_EFFORT",
+    "T_RAMP",
     "T_SLOPE",
     "VAR_MIN",
     "V_PLAN",
@@ -188,13 +202,14 @@ TIGHT_ROOM = 0.3
 """Until a swing has been measured, the share of the path accelerations the rule uses grows from TIGHT_MIN, for a
 joint with RESERVE of its range left to its nearer bound, to 1 at RESERVE + TIGHT_ROOM (the start: a joint holding
 95 % of its bound has ~2 % of its range left)."""
-TIGHT_MAX = 3.0
+TIGHT_MAX = 10.0
 """The largest share, once a swing has been measured: where every joint has room for the swing of a change of
-TIGHT_MAX A_RATE the path speeds up that much faster than the edge rule (it slows down and brakes no harder).  At 3
-(2 before the sixth pass) 12 traversal cases got faster and 3 slower: where the first request of 6 m/s^2 brings an
-effort within its reserve the path speeds up at the edge rule's rate from then on (at 2, some of them never came
-there).  Higher was worse before the hard stops were gated by this sample's share: an effort at its reserve then
-barred them too."""
+TIGHT_MAX A_RATE the path speeds up that much faster than the edge rule (it slows down and brakes no harder), within
+the room of step 9.  At 3 (the sixth and seventh passes; 2 before) 12 traversal cases got faster and 3 slower: where
+the first request of 6 m/s^2 brings an effort within its reserve the path speeds up at the edge rule's rate from
+then on.  Higher was worse until step 9 ramped the speed-up in and held it to the room (at 4 or 5, lift_fast at
+80 kg took 0.555 s, its first request bringing joint 1 within its reserve); with step 9, 3 holds lift_fast at 0 kg
+to 0.444 s (0.405 s at 10) and traversal case 363 (a Lift at 19 kg) to 0.201 s (0.168 s)."""
 TIGHT_MIN = 0.05
 """The least share of the path accelerations the rule uses (0.1 m/s^2 of the edge rule's 2)."""
 X_PRIOR = 0.1
@@ -235,6 +250,19 @@ KAPPA_HARD = 0.8
 """Step 8 plans with this share of the deceleration the room and the overshoot allow, each joint's slope the largest
 fitted since the slopes were learned.  At 0.8 with the latest slope, acceptance case 48 ran away (below, in
 :meth:`Adaptive._plan`); at 1 acceptance case 33 (a Slide at 93 kg) left the path by 66 mm."""
+HARD_SHARE = 0.9
+"""Step 8 starts where this sample's share is at least this (the share set at rest at least 1): at 1, lift_fast at
+130 kg, whose share hovers at 0.97-1.06 while it cruises, lost its hard stop with step 9 (0.818 s to the target;
+0.650 s), where the cases the check is there for read 0.64 (acceptance case 464) and 0.65-0.81 (lift_1ms with its
+fixed tuned gains)."""
+JERK = 300.0
+"""Step 9: the fastest rise of the path acceleration beyond the edge rule's rate (units of s per s^3): 0.3 per
+sample, within X_STEP, so that the slope fit keeps the samples of the ramp."""
+T_RAMP = 0.015
+"""Step 9: the time constant (s) with which the ramped path acceleration approaches its target.  At a constant JERK
+(no approach) the loops carried joint 1 of lift_fast at 80 kg within its reserve at the top of the ramp, and step
+7's bar held the path to the edge rule's rate from there (0.607-0.637 s to the target at 250-500 m/s^3); with the
+approach it takes 0.443-0.453 s at 250-400 m/s^3 and 0.01-0.03 s (0.622 s at 0.005 s)."""
 HARD_RATE = 1.25
 """Once step 8's braking is due, the path may slow at this many times its deceleration, so that the braking
 envelope, not the rate limit, sets the speed."""
@@ -522,6 +550,34 @@ class Adaptive(EdgeAware):
                 f = min(f, room / need)
         return max(TIGHT_MIN, f)
 
+    def _room_rate(self, m: Sequence[float], m_peak: Sequence[float], r: Sequence[float], sd: float) -> float:
+        """Step 9: the path acceleration (up to A_HARD) that every joint's room to its reserve allows while the path
+        speeds up in its direction of motion (either way at rest): speeding up at a in direction d moves tau_i from
+        r_i by d m_i a, judged at the largest slope fitted, m_peak_i."""
+        lim = A_HARD
+        for d in (1.0,) if sd > 0.0 else (-1.0,) if sd < 0.0 else (1.0, -1.0):
+            for i in range(3):
+                lo, hi = self.tau_min[i], self.tau_max[i]
+                span = hi - lo
+                if abs(m[i]) < M_MIN * span:
+                    continue
+                keep = RESERVE * span
+                room = hi - keep - r[i] if d * m[i] > 0.0 else r[i] - lo - keep
+                x = room / m_peak[i]
+                if x < lim:
+                    lim = x
+        return lim
+
+    def _ramp(self, rate: float, along: float) -> float:
+        """Step 9: the speed-up rate ``rate`` ramped in beyond the edge rule's rate: from the path acceleration along
+        the motion, ``along`` (or the edge rule's rate, if that is more), up by at most JERK per second and by the
+        distance to ``rate`` over T_RAMP."""
+        start = along if along > self.a_rate else self.a_rate
+        if rate <= start:
+            return rate
+        rise = min(JERK * BLOCK, (rate - start) * BLOCK / T_RAMP)
+        return rate if rate <= start + rise else start + rise
+
     def _plan(self, est: Margins, tau: Triple) -> None:
         """Step 1 of the module docstring: the end ahead and the deceleration the envelope plans toward it."""
         a, a_rate = self.a_brake, self.a_rate
@@ -552,6 +608,9 @@ class Adaptive(EdgeAware):
             if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
                 self._fast = False
         a, a_up, a_rate = g * a, (share if self._fast and share > g else g) * a_rate, g * a_rate
+        if m_fit is not None and self._fast and share > g:  # step 9: faster within the room
+            room_rate = self._room_rate(m_fit, est.m_peak, r_fit, sd)
+            a_up = min(a_up, room_rate if room_rate > a_rate else a_rate)
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
         est.var_min = VAR_MIN * g * g
@@ -602,6 +661,11 @@ class Adaptive(EdgeAware):
                     b_hi, down = need, max(down, need)
                 elif sd < 0.0 and need > a:
                     b_lo, up = need, max(up, need)
+            # step 9: a speed-up beyond the edge rule's rate ramped in, either way from rest
+            if sd >= 0.0:
+                up = self._ramp(up, est.x_last)
+            if sd <= 0.0:
+                down = self._ramp(down, -est.x_last)
             self.set_rates(down, up, b_hi, b_lo)
             return
         d = 1.0 if sd > 0.0 else -1.0
@@ -627,7 +691,7 @@ class Adaptive(EdgeAware):
         # eq. 6), and with that bar the path braked at the edge rule's 2 m/s^2 (0.817 s to the target; 0.665 s).
         may_start = (
             f >= 1.0
-            and share >= 1.0
+            and share >= HARD_SHARE
             and est.swing is not None
             and math.isfinite(reach)
             and (self._edge_hi is None if d > 0.0 else self._edge_lo is None)
@@ -684,7 +748,8 @@ class Adaptive(EdgeAware):
                 d1 = b1
         if not math.isfinite(end_x):
             d1 = d0
-        brake = min(a, max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN))
+        planned = max(0.5 * KAPPA * (max(d0, 0.0) + max(d1, 0.0)), D_MIN)
+        brake = min(a, planned)
         if end_x < reach:
             self._set_end(s + d * end_x, d, why)
         elif rooms:
@@ -724,7 +789,10 @@ class Adaptive(EdgeAware):
         # only sees it when the acceleration changes, so the faster the path got on the way out the more the plan
         # relied on stale slopes when it had to stop (acceptance case 81: a Move at 111 kg sped up at 2 m/s^2 with
         # 0.4 m/s^2 planned to brake; joint 1's slope had grown from 180 to 250 by then and the arm fell).
-        cap = ACC_PER_BRAKE * brake
+        # The cap is taken from the plan's deceleration before it is capped at the edge rule's (step 9): until the
+        # drift is known (~10 mm of path) the plan brakes at that rate, and the cap held lift_fast at 4 m/s^2 there.
+        cap = ACC_PER_BRAKE * (brake if brake > planned else planned)
+        cap = self._ramp(min(cap, up if d > 0.0 else down), d * est.x_last)  # and ramped in (step 9)
         if d > 0.0:
             self.set_rates(down, min(up, cap), brake, a)
         else:

@@ -9,16 +9,18 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
    m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
    restarts the fit from that rest instead) and the loops' swing after each change of the path acceleration, then
-   the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told apart), then the plan from the
-   holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
-   and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
-   are known, or A_RATE where the room alone left every joint room for it at the start, then A_RATE; toward rest
-   A_RATE);
+   the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told
+   apart), then the plan from the holding efforts r_i less their velocity terms: near rest the share of the path
+   accelerations the swing leaves, and every acceleration below scaled by it; the acceleration away from rest each
+   way (A_PROBE until the slopes are known, or A_RATE where the room alone left every joint room for it at the
+   start, then this sample's share of A_RATE where no effort came within its reserve since rest, held to what
+   every joint's room to its reserve allows at the largest slope fitted; toward rest A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
-   there); else the end ahead, the deceleration toward it (toward a target, with the share at least 1, set at rest
-   and this sample's, as hard as every joint's room and the loops' overshoot allow at the largest slope fitted, up
-   to A_HARD, slowing that fast once due, and kept once the path relies on it), and the speed-up held to
-   ACC_PER_BRAKE times it;
+   there); else the end ahead, the deceleration toward it (toward a target, with the share set at rest at least 1
+   and this sample's at least HARD_SHARE, as hard as every joint's room and the loops' overshoot allow at the
+   largest slope fitted, up to A_HARD, slowing that fast once due, and kept once the path relies on it), and the
+   speed-up held to ACC_PER_BRAKE times it (or the plan's own deceleration, where that is more); a speed-up beyond
+   A_RATE ramped in, from the path acceleration now up by at most JERK and by its distance over T_RAMP per second;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -242,6 +244,30 @@ class PlainAdaptive:
                 share = min(share, room / need)
         return max(spec.TIGHT_MIN, share)
 
+    def room_rate(self) -> float:
+        """Step 9: the path acceleration (up to A_HARD) that keeps every joint within its reserve as the path speeds
+        up in its direction of motion (either way at rest), at the largest slope fitted."""
+        assert self.m is not None and self.r is not None
+        lim = spec.A_HARD
+        for d in [d for d in (1.0, -1.0) if self.sd == 0.0 or d * self.sd > 0.0]:
+            for i in range(3):
+                lo, hi = self.tau_min[i], self.tau_max[i]
+                if abs(self.m[i]) < spec.M_MIN * (hi - lo):
+                    continue
+                keep = spec.RESERVE * (hi - lo)
+                room = hi - keep - self.r[i] if d * self.m[i] > 0.0 else self.r[i] - lo - keep
+                lim = min(lim, room / self.m_peak[i])
+        return lim
+
+    def ramp(self, rate: float, along: float) -> float:
+        """Step 9: a speed-up rate beyond the edge rule's, from the path acceleration along the motion (at least
+        A_RATE) up by at most JERK and by its distance to the rate over T_RAMP, per second."""
+        start = max(along, A_RATE)
+        if rate <= start:
+            return rate
+        rise = min(spec.JERK * spec.BLOCK, (rate - start) * spec.BLOCK / spec.T_RAMP)
+        return rate if rate <= start + rise else start + rise
+
     def plan(self, y: Triple) -> None:
         # every path acceleration scaled by the share, which is set near rest only; speeding up faster than the edge
         # rule on the share of this sample
@@ -268,6 +294,8 @@ class PlainAdaptive:
             away = 0.0 if capped else A_RATE if self.roomy and self.share >= 1.0 else spec.A_PROBE * slow
         else:
             away = max(slow, now) * A_RATE  # faster: on this sample's share
+            if self.fast and now > slow:  # and within every joint's room to its reserve (step 9)
+                away = min(away, max(rate, self.room_rate()))
         self.acc_up = away if self.sd >= 0.0 else rate
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
@@ -295,6 +323,11 @@ class PlainAdaptive:
                     self.brake_up, self.acc_down = need, max(self.acc_down, need)
                 elif self.sd < 0.0 and need > a_brake:
                     self.brake_down, self.acc_up = need, max(self.acc_up, need)
+            # a speed-up beyond the edge rule's rate ramped in (step 9)
+            if self.sd >= 0.0:
+                self.acc_up = self.ramp(self.acc_up, self.x_last)
+            if self.sd <= 0.0:
+                self.acc_down = self.ramp(self.acc_down, -self.x_last)
             return
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
@@ -338,13 +371,14 @@ class PlainAdaptive:
                 end_x = min(end_x, max((b0 - spec.D_MIN) / slope, 0.0))
         d0 = min([now for _, now, _, _ in braking] + [math.inf])
         d1 = min([c0 - slope * end_x for _, _, c0, slope in braking] + [math.inf]) if math.isfinite(end_x) else d0
-        brake = min(a_brake, max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN))
+        planned = max(0.5 * spec.KAPPA * (max(d0, 0.0) + max(d1, 0.0)), spec.D_MIN)
+        brake = min(a_brake, planned)
         if end_x < reach:
             if d > 0.0:
                 self.hi_end = self.s + d * end_x
             else:
                 self.lo_end = self.s + d * end_x
-        elif (self.share >= 1.0 and self.swing is not None and self.rate_share(self.r) >= 1.0
+        elif (self.share >= 1.0 and self.swing is not None and self.rate_share(self.r) >= spec.HARD_SHARE
               and rooms and math.isfinite(reach) and self.edges[d > 0.0] is None):  # fmt: skip
             # toward the target, every joint with room for its swing (the share set at rest and this sample's, the
             # swings measured so far): braking at D moves tau_i by |m_i| D toward its bound and the loops' overshoot
@@ -369,13 +403,14 @@ class PlainAdaptive:
                     self.acc_up = max(self.acc_up, spec.HARD_RATE * brake)
         else:
             self.due = 0.0
-        # speeding up held to ACC_PER_BRAKE times the deceleration planned
+        # speeding up held to ACC_PER_BRAKE times the deceleration planned (before its cap at A_BRAKE), ramped in
+        cap = spec.ACC_PER_BRAKE * max(brake, planned)
         if d > 0.0:
             self.brake_up = brake
-            self.acc_up = min(self.acc_up, spec.ACC_PER_BRAKE * brake)
+            self.acc_up = self.ramp(min(self.acc_up, cap), d * self.x_last)
         else:
             self.brake_down = brake
-            self.acc_down = min(self.acc_down, spec.ACC_PER_BRAKE * brake)
+            self.acc_down = self.ramp(min(self.acc_down, cap), d * self.x_last)
 
     # -- steps 1-6 ------------------------------------------------------------------------------------------------
     def step(
