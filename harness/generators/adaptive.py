@@ -571,7 +571,10 @@ class Adaptive(EdgeAware):
     def _ramp(self, rate: float, along: float) -> float:
         """Step 9: the speed-up rate ``rate`` ramped in beyond the edge rule's rate: from the path acceleration along
         the motion, ``along`` (or the edge rule's rate, if that is more), up by at most JERK per second and by the
-        distance to ``rate`` over T_RAMP."""
+        distance to ``rate`` over T_RAMP.  The floor is the edge rule's full rate, not the share's part of it: from
+        that part, heavy paths whose share of a sample rose a little above the one set at rest were ramped where
+        they had stepped, and acceptance case 394 (a Slide at 128 kg) went another way from there, its wrist at its
+        bound dragged ahead (504 mm)."""
         start = along if along > self.a_rate else self.a_rate
         if rate <= start:
             return rate
