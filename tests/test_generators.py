@@ -570,8 +570,9 @@ def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels
 def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -> None:
     """Step 9 by hand: speeding up at a in direction d moves tau_i from r_i by d m_i a; each joint allows its room
     to its reserve (RESERVE of its range) over the largest slope fitted, the path the least of them, up to A_HARD,
-    both ways at rest.  And the ramp: from the path acceleration now (or the edge rule's 2 m/s^2) up by at most
-    JERK per second and by the distance to the rate asked for over T_RAMP."""
+    both ways at rest.  And the ramp: stepped at once up to its floor (the edge rule's 2 m/s^2, or STEP_SHARE of the
+    room), then from the path acceleration now up by at most JERK per second and by the distance to the rate asked
+    for over T_RAMP."""
     from harness.generators.adaptive import A_HARD, BLOCK, JERK, RESERVE, T_RAMP, Adaptive
     from harness.kinematics import forward
     from harness.primitives import make_primitive
@@ -587,19 +588,21 @@ def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -
     # joint 3 (its slope below M_MIN of its range) does not limit it, though it stands within its reserve
     assert 400.0 - RESERVE * 800.0 < r[2]
 
-    assert rule._ramp(1.5, 1.0) == 1.5  # up to the edge rule's rate at once
-    assert rule._ramp(2.15, 0.0) == pytest.approx(2.0 + 0.15 * BLOCK / T_RAMP)  # from it, by the distance over T_RAMP
-    assert rule._ramp(20.0, 0.0) == pytest.approx(2.0 + JERK * BLOCK)  # and by at most JERK
-    assert rule._ramp(20.0, 5.0) == pytest.approx(5.0 + JERK * BLOCK)  # from the path acceleration now
-    assert rule._ramp(5.5, 5.0) == pytest.approx(5.0 + 0.5 * BLOCK / T_RAMP)
-    assert rule._ramp(4.0, 5.0) == 4.0  # never held above the rate asked for
+    assert rule._ramp(1.5, 1.0, 2.0) == 1.5  # up to the floor (here the edge rule's rate) at once
+    assert rule._ramp(2.15, 0.0, 2.0) == pytest.approx(2.0 + 0.15 * BLOCK / T_RAMP)  # from it, by the distance / T_RAMP
+    assert rule._ramp(20.0, 0.0, 2.0) == pytest.approx(2.0 + JERK * BLOCK)  # and by at most JERK
+    assert rule._ramp(20.0, 5.0, 2.0) == pytest.approx(5.0 + JERK * BLOCK)  # from the path acceleration now
+    assert rule._ramp(5.5, 5.0, 2.0) == pytest.approx(5.0 + 0.5 * BLOCK / T_RAMP)
+    assert rule._ramp(4.0, 5.0, 2.0) == 4.0  # never held above the rate asked for
+    assert rule._ramp(20.0, 0.0, 8.0) == pytest.approx(8.0 + JERK * BLOCK)  # a floor of STEP_SHARE of the room
 
 
 def test_default_rule_is_within_the_time_optimal_bound_on_the_lift_case() -> None:
     """The issue's Lift case, lift_fast at 80 kg (bound 0.377 s, README "optimal" table): within 1.2 times the bound
-    (0.444 s; 0.474 s before step 9).  The speed-up beyond the edge rule's 2 m/s^2 is ramped in, by at most JERK per
-    second, it reaches 6 m/s^2 (the seventh pass stepped to 4 and 6), and no joint comes within its reserve while
-    the path speeds up: stepped at once, the first request carried joint 1 from 561 to 949 N m for a level of 754."""
+    (0.443 s; 0.474 s before step 9).  The speed-up beyond STEP_SHARE of the room (and beyond the edge rule's 2
+    m/s^2) is ramped in, by at most JERK per second, it reaches 6 m/s^2 (the seventh pass stepped to 4 and 6), and
+    no joint comes within its reserve while the path speeds up: stepped at once, the first request carried joint 1
+    from 561 to 949 N m for a level of 754."""
     from harness.generators.adaptive import BLOCK, JERK, RESERVE
     from harness.master import run_scenario, tau_bounds
     from harness.plant import Plant

@@ -91,8 +91,9 @@ rule knows ahead of time how far it can still go and stop:
 9. **Speeding up as hard as the room allows, ramped in.**  Where step 7 lets the path speed up faster than the edge
    rule, it does so up to what every joint's room to its reserve allows on the side the speed-up pushes it, at the
    largest slope fitted (up to A_HARD; :meth:`Adaptive._room_rate`), and beyond the edge rule's rate the path
-   acceleration is ramped in (:meth:`Adaptive._ramp`): it rises by at most JERK per second and approaches its
-   target with the time constant T_RAMP, so the loops follow it instead of overshooting it.  Stepped at once, the
+   acceleration is ramped in beyond STEP_SHARE of that room (:meth:`Adaptive._ramp`): it rises by at most JERK per
+   second and approaches its target with the time constant T_RAMP, so the loops follow it instead of overshooting
+   it.  Stepped at once, the
    first request of 6 m/s^2 on lift_fast (80 kg) carried joint 1 from 561 to 949 N m for a level of 754, and a
    larger one brought it within its reserve, after which the path speeds up at the edge rule's rate (step 7's
    bar); ramped in, joint 1 holds 870 N m at 6.3 m/s^2 and the path is within 1.5 mm of the target after 0.444 s
@@ -131,6 +132,7 @@ __all__ = [
     "REST_WEIGHT",
     "SETTLE_SAMPLES",
     "SPEED_APART",
+    "STEP_SHARE",
     "SWING",
     "SWING_ACC",
     "SWING_STEP",
@@ -263,6 +265,12 @@ T_RAMP = 0.015
 (no approach) the loops carried joint 1 of lift_fast at 80 kg within its reserve at the top of the ramp, and step
 7's bar held the path to the edge rule's rate from there (0.607-0.637 s to the target at 250-500 m/s^3); with the
 approach it takes 0.443-0.453 s at 250-400 m/s^3 and 0.01-0.03 s (0.622 s at 0.005 s)."""
+STEP_SHARE = 0.4
+"""Step 9: the speed-up steps at once up to this share of what every joint's room allows, and is ramped in only
+beyond it (and beyond the edge rule's rate).  The loops' overshoot is about as large as the change of the effort it
+follows, so a step to half of the room keeps both within it.  Ramped from the edge rule's rate alone, the path
+followed an oscillating stick less closely, the ramp starting again at each fast speed-up (RMS of sd - alpha s_bar
+0.157 on the first 30 oscillation cases of the acceptance sweep; 0.133 with the step, 0.129 on the seventh pass)."""
 HARD_RATE = 1.25
 """Once step 8's braking is due, the path may slow at this many times its deceleration, so that the braking
 envelope, not the rate limit, sets the speed."""
@@ -568,14 +576,14 @@ class Adaptive(EdgeAware):
                     lim = x
         return lim
 
-    def _ramp(self, rate: float, along: float) -> float:
-        """Step 9: the speed-up rate ``rate`` ramped in beyond the edge rule's rate: from the path acceleration along
-        the motion, ``along`` (or the edge rule's rate, if that is more), up by at most JERK per second and by the
-        distance to ``rate`` over T_RAMP.  The floor is the edge rule's full rate, not the share's part of it: from
-        that part, heavy paths whose share of a sample rose a little above the one set at rest were ramped where
-        they had stepped, and acceptance case 394 (a Slide at 128 kg) went another way from there, its wrist at its
-        bound dragged ahead (504 mm)."""
-        start = along if along > self.a_rate else self.a_rate
+    def _ramp(self, rate: float, along: float, floor: float) -> float:
+        """Step 9: the speed-up rate ``rate`` ramped in beyond ``floor`` (the edge rule's full rate, or STEP_SHARE of
+        the room, if that is more): from the path acceleration along the motion, ``along`` (or the floor, if that is
+        more), up by at most JERK per second and by the distance to ``rate`` over T_RAMP.  The edge rule's full
+        rate, not the share's part of it: from that part, heavy paths whose share of a sample rose a little above
+        the one set at rest were ramped where they had stepped, and acceptance case 394 (a Slide at 128 kg) went
+        another way from there, its wrist at its bound dragged ahead (504 mm)."""
+        start = along if along > floor else floor
         if rate <= start:
             return rate
         rise = min(JERK * BLOCK, (rate - start) * BLOCK / T_RAMP)
@@ -611,9 +619,13 @@ class Adaptive(EdgeAware):
             if tau[i] >= self.tau_max[i] - keep or tau[i] <= self.tau_min[i] + keep:
                 self._fast = False
         a, a_up, a_rate = g * a, (share if self._fast and share > g else g) * a_rate, g * a_rate
+        floor = self.a_rate  # step 9: the speed-up steps at once up to here, and is ramped in beyond
         if m_fit is not None and self._fast and share > g:  # step 9: faster within the room
             room_rate = self._room_rate(m_fit, est.m_peak, r_fit, sd)
             a_up = min(a_up, room_rate if room_rate > a_rate else a_rate)
+            step = STEP_SHARE * room_rate
+            if step > floor:
+                floor = step
         # The slope fit needs an excitation in proportion: at the full VAR_MIN slowed paths never learned their
         # slopes (cases 143, 329: Moves at 114-116 kg that fell without braking lines).
         est.var_min = VAR_MIN * g * g
@@ -666,9 +678,9 @@ class Adaptive(EdgeAware):
                     b_lo, up = need, max(up, need)
             # step 9: a speed-up beyond the edge rule's rate ramped in, either way from rest
             if sd >= 0.0:
-                up = self._ramp(up, est.x_last)
+                up = self._ramp(up, est.x_last, floor)
             if sd <= 0.0:
-                down = self._ramp(down, -est.x_last)
+                down = self._ramp(down, -est.x_last, floor)
             self.set_rates(down, up, b_hi, b_lo)
             return
         d = 1.0 if sd > 0.0 else -1.0
@@ -795,7 +807,7 @@ class Adaptive(EdgeAware):
         # The cap is taken from the plan's deceleration before it is capped at the edge rule's (step 9): until the
         # drift is known (~10 mm of path) the plan brakes at that rate, and the cap held lift_fast at 4 m/s^2 there.
         cap = ACC_PER_BRAKE * (brake if brake > planned else planned)
-        cap = self._ramp(min(cap, up if d > 0.0 else down), d * est.x_last)  # and ramped in (step 9)
+        cap = self._ramp(min(cap, up if d > 0.0 else down), d * est.x_last, floor)  # and ramped in (step 9)
         if d > 0.0:
             self.set_rates(down, min(up, cap), brake, a)
         else:

@@ -20,7 +20,8 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    and this sample's at least HARD_SHARE, as hard as every joint's room and the loops' overshoot allow at the
    largest slope fitted, up to A_HARD, slowing that fast once due, and kept once the path relies on it), and the
    speed-up held to ACC_PER_BRAKE times it (or the plan's own deceleration, where that is more); a speed-up beyond
-   A_RATE ramped in, from the path acceleration now up by at most JERK and by its distance over T_RAMP per second;
+   A_RATE and STEP_SHARE of that room ramped in, from the path acceleration now up by at most JERK and by its
+   distance over T_RAMP per second;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
@@ -259,10 +260,10 @@ class PlainAdaptive:
                 lim = min(lim, room / self.m_peak[i])
         return lim
 
-    def ramp(self, rate: float, along: float) -> float:
-        """Step 9: a speed-up rate beyond the edge rule's, from the path acceleration along the motion (at least
-        A_RATE) up by at most JERK and by its distance to the rate over T_RAMP, per second."""
-        start = max(along, A_RATE)
+    def ramp(self, rate: float, along: float, floor: float) -> float:
+        """Step 9: a speed-up rate beyond ``floor``, from the path acceleration along the motion (at least the floor)
+        up by at most JERK and by its distance to the rate over T_RAMP, per second."""
+        start = max(along, floor)
         if rate <= start:
             return rate
         rise = min(spec.JERK * spec.BLOCK, (rate - start) * spec.BLOCK / spec.T_RAMP)
@@ -287,7 +288,8 @@ class PlainAdaptive:
         self.var_min = spec.VAR_MIN * slow * slow
         self.brake_up = self.brake_down = a_brake
         # speeding up away from rest at A_PROBE until the slopes are known, else at the full share of A_RATE; toward
-        # rest at the rate
+        # rest at the rate (and beyond floor, ramped in: step 9)
+        floor = A_RATE
         if self.m is None:  # and, with the share below 1, no faster than V_PROBE s_bar
             cap = max(spec.V_PROBE * self.s_bar, math.sqrt(2.0 * a_brake * spec.X_PROBE))
             capped = self.share < 1.0 and abs(self.sd) >= cap
@@ -295,7 +297,9 @@ class PlainAdaptive:
         else:
             away = max(slow, now) * A_RATE  # faster: on this sample's share
             if self.fast and now > slow:  # and within every joint's room to its reserve (step 9)
-                away = min(away, max(rate, self.room_rate()))
+                room = self.room_rate()
+                away = min(away, max(rate, room))
+                floor = max(A_RATE, spec.STEP_SHARE * room)  # stepped up to STEP_SHARE of the room, ramped beyond
         self.acc_up = away if self.sd >= 0.0 else rate
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
@@ -325,9 +329,9 @@ class PlainAdaptive:
                     self.brake_down, self.acc_up = need, max(self.acc_up, need)
             # a speed-up beyond the edge rule's rate ramped in (step 9)
             if self.sd >= 0.0:
-                self.acc_up = self.ramp(self.acc_up, self.x_last)
+                self.acc_up = self.ramp(self.acc_up, self.x_last, floor)
             if self.sd <= 0.0:
-                self.acc_down = self.ramp(self.acc_down, -self.x_last)
+                self.acc_down = self.ramp(self.acc_down, -self.x_last, floor)
             return
         d = 1.0 if self.sd > 0.0 else -1.0
         base = self.base_hi if d > 0.0 else self.base_lo
@@ -407,10 +411,10 @@ class PlainAdaptive:
         cap = spec.ACC_PER_BRAKE * max(brake, planned)
         if d > 0.0:
             self.brake_up = brake
-            self.acc_up = self.ramp(min(self.acc_up, cap), d * self.x_last)
+            self.acc_up = self.ramp(min(self.acc_up, cap), d * self.x_last, floor)
         else:
             self.brake_down = brake
-            self.acc_down = self.ramp(min(self.acc_down, cap), d * self.x_last)
+            self.acc_down = self.ramp(min(self.acc_down, cap), d * self.x_last, floor)
 
     # -- steps 1-6 ------------------------------------------------------------------------------------------------
     def step(
