@@ -96,10 +96,10 @@ rule knows ahead of time how far it can still go and stop:
    it.  Stepped at once, the
    first request of 6 m/s^2 on lift_fast (80 kg) carried joint 1 from 561 to 949 N m for a level of 754, and a
    larger one brought it within its reserve, after which the path speeds up at the edge rule's rate (step 7's
-   bar); ramped in, joint 1 holds 870 N m at 6.3 m/s^2 and the path is within 1.5 mm of the target after 0.444 s
-   (0.474 s before, 1.18 times the bound).  Once the braking is planned, the speed-up is held to ACC_PER_BRAKE
-   times the plan's deceleration before step 1 caps it at the edge rule's 2 m/s^2: the capped one held lift_fast
-   to 4 m/s^2 until its drift was known (~10 mm of path).
+   bar); ramped in, the path reaches 7.8 m/s^2 with joint 1 at 961 N m, 9 short of its reserve, and is within
+   1.5 mm of the target after 0.443 s (0.474 s before; 1.18 times the bound).  Once the braking is planned, the
+   speed-up is held to ACC_PER_BRAKE times the plan's deceleration before step 1 caps it at the edge rule's
+   2 m/s^2: the capped one held lift_fast to 4 m/s^2 until its drift was known (~10 mm of path).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -211,7 +211,7 @@ the room of step 9.  At 3 (the sixth and seventh passes; 2 before) 12 traversal 
 the first request of 6 m/s^2 brings an effort within its reserve the path speeds up at the edge rule's rate from
 then on.  Higher was worse until step 9 ramped the speed-up in and held it to the room (at 4 or 5, lift_fast at
 80 kg took 0.555 s, its first request bringing joint 1 within its reserve); with step 9, 3 holds lift_fast at 0 kg
-to 0.444 s (0.405 s at 10) and traversal case 363 (a Lift at 19 kg) to 0.201 s (0.168 s)."""
+to 0.436 s (0.393 s at 10) and traversal case 363 (a Lift at 19 kg) to 0.193 s (0.156 s)."""
 TIGHT_MIN = 0.05
 """The least share of the path accelerations the rule uses (0.1 m/s^2 of the edge rule's 2)."""
 X_PRIOR = 0.1
