@@ -9,12 +9,12 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
    m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
    restarts the fit from that rest instead) and the loops' swing after each change of the path acceleration, then
-   the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told
-   apart), then the plan from the holding efforts r_i less their velocity terms: near rest the share of the path
-   accelerations the swing leaves, and every acceleration below scaled by it; the acceleration away from rest each
-   way (A_PROBE until the slopes are known, or A_RATE where the room alone left every joint room for it at the
-   start, then this sample's share of A_RATE where no effort came within its reserve since rest, held to what
-   every joint's room to its reserve allows at the largest slope fitted; toward rest A_RATE);
+   the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told apart), then the plan from the
+   holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
+   and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
+   are known, or A_RATE where the room alone left every joint room for it at the start, then this sample's share of
+   A_RATE where no effort came within its reserve since rest, held to what every joint's room to its reserve
+   allows at the largest slope fitted; toward rest A_RATE);
    near rest the holding ends both ways (at rest after a hard stop toward a target, the slopes learned again from
    there); else the end ahead, the deceleration toward it (toward a target, with the share set at rest at least 1
    and this sample's at least HARD_SHARE, as hard as every joint's room and the loops' overshoot allow at the
