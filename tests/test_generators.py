@@ -585,8 +585,8 @@ def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -
     assert rule._room_rate(m, m_peak, r, 0.5) == pytest.approx(up)  # joint 1: 409 N m over 50
     assert rule._room_rate(m, m_peak, r, -0.5) == pytest.approx(min(down, A_HARD))  # A_HARD binds
     assert rule._room_rate(m, m_peak, r, 0.0) == pytest.approx(up)
-    # joint 3 (its slope below M_MIN of its range) does not limit it, though it stands within its reserve
-    assert 400.0 - RESERVE * 800.0 < r[2]
+    # joint 3, within its reserve, does not limit it while its slope is below M_MIN of its range; above, it would
+    assert rule._room_rate((48.0, -72.0, 5.0), (50.0, 80.0, 5.0), r, 0.5) < 0.0
 
     assert rule._ramp(1.5, 1.0, 2.0) == 1.5  # up to the floor (here the edge rule's rate) at once
     assert rule._ramp(2.15, 0.0, 2.0) == pytest.approx(2.0 + 0.15 * BLOCK / T_RAMP)  # from it, by the distance / T_RAMP

@@ -93,13 +93,12 @@ rule knows ahead of time how far it can still go and stop:
    largest slope fitted (up to A_HARD; :meth:`Adaptive._room_rate`), and beyond the edge rule's rate the path
    acceleration is ramped in beyond STEP_SHARE of that room (:meth:`Adaptive._ramp`): it rises by at most JERK per
    second and approaches its target with the time constant T_RAMP, so the loops follow it instead of overshooting
-   it.  Stepped at once, the
-   first request of 6 m/s^2 on lift_fast (80 kg) carried joint 1 from 561 to 949 N m for a level of 754, and a
-   larger one brought it within its reserve, after which the path speeds up at the edge rule's rate (step 7's
-   bar); ramped in, the path reaches 7.8 m/s^2 with joint 1 at 961 N m, 9 short of its reserve, and is within
-   1.5 mm of the target after 0.443 s (0.474 s before; 1.18 times the bound).  Once the braking is planned, the
-   speed-up is held to ACC_PER_BRAKE times the plan's deceleration before step 1 caps it at the edge rule's
-   2 m/s^2: the capped one held lift_fast to 4 m/s^2 until its drift was known (~10 mm of path).
+   it.  Stepped at once, the first request of 6 m/s^2 on lift_fast (80 kg) carried joint 1 from 561 to 949 N m for
+   a level of 754, and a larger one brought it within its reserve, after which the path speeds up at the edge
+   rule's rate (step 7's bar); ramped in, the path reaches 7.8 m/s^2 with joint 1 at 961 N m, 9 short of its
+   reserve, and is within 1.5 mm of the target after 0.443 s (0.474 s before; 1.18 times the bound).  Once the
+   braking is planned, the speed-up is held to ACC_PER_BRAKE times the plan's deceleration before step 1 caps it at
+   the edge rule's 2 m/s^2: the capped one held lift_fast to 4 m/s^2 until its drift was known (~10 mm of path).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
