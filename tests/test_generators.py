@@ -368,6 +368,20 @@ def stale_slope_scenario():
     )  # fmt: skip
 
 
+def chatter_scenario():
+    """Acceptance case 248: Slide -0.158 rad at s_bar = 0.94 rad/s, 43 kg, from q = (0.410, 1.066, 0.250), the stick
+    pressed to full over 0.12 s, held, released at 0.87 s, pressed again at 1.17 s and released at 1.92 s (the
+    release_press family)."""
+    return acceptance_case(
+        "slide_chatter", "slide", 2.92375, [0.41021448570225655, 1.0660516993472824, 0.24979068905891205],
+        42.94617904582537, 0.9425480367902203,
+        [[0.0, 0.0], [0.1205767965658163, -1.0], [0.8721559892431751, -1.0], [0.8721569892431751, 0.0],
+         [1.1721569892431751, 0.0], [1.172157989243175, -1.0], [1.9237371819205338, -1.0],
+         [1.9237381819205337, 0.0]],
+        -0.15808364943687536,
+    )  # fmt: skip
+
+
 def fixed_1ms_scenario():
     """lift_1ms.toml (h = 1 ms) with its fixed tuned gains (gains/tuned_1ms.toml) for 1.2 s: joint 1 cruises at its
     bound, this sample's share falls below 1 and no hard stop starts (with one, 8.2 mm off the path;
@@ -597,6 +611,52 @@ def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -
     assert rule._ramp(20.0, 0.0, 8.0) == pytest.approx(8.0 + JERK * BLOCK)  # a floor of STEP_SHARE of the room
 
 
+def test_default_rule_makes_one_change_of_the_path_acceleration_at_a_time(geom) -> None:
+    """Step 10 by hand: with the share set at rest below 1 (here 0.5: changes of 1 m/s^2), the next path
+    acceleration stays within share A_RATE of the settled one, x_ref (a low-pass of the last, T_XREF): from a settled
+    speed-up at 1 m/s^2 the path may coast but not slow down; once it coasts the slowing down opens up as x_ref
+    decays.  Not with the share at 1 or more, not in a hard stop, not where the braking toward the end is due."""
+    from harness.generators.adaptive import BLOCK, T_XREF, Adaptive
+    from harness.kinematics import forward
+    from harness.primitives import make_primitive
+
+    prim = make_primitive("lift", geom, forward(geom, (1.0, 0.75, 0.5708)))
+    h = 5e-5
+
+    def rule_after(x_settled: float, x: float, share: float = 0.5, hard: float = 0.0, near: bool = False):
+        rule = Adaptive(prim, 1.0, h, (-0.3, 0.3), tau_min=(-1000.0, -3000.0, -400.0), tau_max=(1000.0, 3000.0, 400.0))
+        rule._share, rule._hard, rule._env_near, rule._x_ref = share, hard, near, x_settled
+        rule.set_rates(2.0, 2.0, 2.0, 2.0)
+        rule._settle_window(x)
+        return rule
+
+    rule = rule_after(1.0, 1.0)
+    assert rule._x_ref == 1.0
+    assert rule._dv_down == 0.0 and rule._dv_up == pytest.approx(2.0 * h)  # no slowing down yet; up to 2 m/s^2
+    rule = rule_after(1.0, 0.0)  # one sample coasting
+    k = 1.0 - math.exp(-BLOCK / T_XREF)
+    assert rule._x_ref == pytest.approx(1.0 - k)
+    assert rule._dv_down == pytest.approx(k * h)  # slowing down opens up as x_ref decays
+    rule = rule_after(-0.5, -0.5)  # braking at 0.5: speeding up again by at most 0.5
+    assert rule._dv_up == pytest.approx(0.5 * h) and rule._dv_down == pytest.approx(1.5 * h)
+    for free in (rule_after(1.0, 1.0, share=1.0), rule_after(1.0, 1.0, hard=3.0), rule_after(1.0, 1.0, near=True)):
+        assert free._dv_down == pytest.approx(2.0 * h) and free._dv_up == pytest.approx(2.0 * h)
+
+
+def test_default_rule_does_not_chatter_at_a_joints_reserve() -> None:
+    """Acceptance case 248 (:func:`chatter_scenario`): joint 1 holds ~950 of its 1000 N m, share 0.55 (changes of
+    1.1 rad/s^2).  Before step 10 the path acceleration chattered between speeding up at 1.1 and slowing down at 0.55
+    as joint 1 touched its reserve (changes of 1.6), and at 0.5 s joints 1 and 3 reached their bounds: 10.5 mm off
+    the path.  With each change settled before the next, within 0.01 mm, at rest, at its target."""
+    from harness.master import run_scenario
+    from harness.verdict import judge
+
+    scenario = chatter_scenario()
+    v = judge(run_scenario(scenario), scenario)
+    assert v.passed, v.failures
+    assert v.max_deviation_mm < 0.05
+
+
 def test_default_rule_is_within_the_time_optimal_bound_on_the_lift_case() -> None:
     """The issue's Lift case, lift_fast at 80 kg (bound 0.377 s, README "optimal" table): within 1.2 times the bound
     (0.443 s; 0.474 s before step 9).  The speed-up beyond STEP_SHARE of the room (and beyond the edge rule's 2
@@ -689,7 +749,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
         "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing", "lift_roomy", "lift_1ms_fixed",
-        "move_overshoot",
+        "move_overshoot", "slide_chatter",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -714,6 +774,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "lift_roomy": roomy_scenario,
         "lift_1ms_fixed": fixed_1ms_scenario,
         "move_overshoot": overshoot_scenario,
+        "slide_chatter": chatter_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
@@ -724,9 +785,10 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
     # within its reserve while speeding up and a hard stop starts all the same; case 464, move_swing, does not
     # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate; lift_1ms_fixed
-    # cruises with joint 1 at its bound and starts none).
+    # cruises with joint 1 at its bound and starts none; case 248, slide_chatter, makes one change of its path
+    # acceleration at a time and coasts before it brakes, step 10, and no longer saturates).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",
-                   "lift_roomy", "move_overshoot")  # fmt: skip
+                   "lift_roomy", "move_overshoot", "slide_chatter")  # fmt: skip
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)

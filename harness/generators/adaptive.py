@@ -99,6 +99,16 @@ rule knows ahead of time how far it can still go and stop:
    reserve, and is within 1.5 mm of the target after 0.443 s (0.474 s before; 1.18 times the bound).  Once the
    braking is planned, the speed-up is held to ACC_PER_BRAKE times the plan's deceleration before step 1 caps it at
    the edge rule's 2 m/s^2: the capped one held lift_fast to 4 m/s^2 until its drift was known (~10 mm of path).
+10. **One change of the path acceleration at a time.**  Step 7's share keeps the loops' swing after one change of
+   share x A_RATE within every joint's room, but a path that goes straight from speeding up to slowing down (or
+   back) makes two such changes before the loops have settled.  Where the share set at rest is below 1, each
+   sample's path acceleration stays within share x A_RATE of the one the loops have settled to (a low-pass of it,
+   T_XREF; :meth:`Adaptive._settle_window`), so that a reversal first ends the speed-up and then ramps; and a path
+   speeding up at COAST_FROM of its rate or more stops speeding up T_COAST before its braking toward the end ahead
+   is due and coasts until it brakes, where the window does not hold the braking back.  Acceptance case 248 (a
+   Slide at 43 kg, joint 1 holding 950 of 1000 N m, share 0.55) chattered between speeding up at 1.1 and slowing
+   at 0.55 rad/s^2 as joint 1 touched its reserve, and joints 1 and 3 reached their bounds (10.5 mm off the path;
+   0.006 mm now).  Without the coast the window delayed the braking at the ends: 14 end stops.
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -117,6 +127,7 @@ __all__ = [
     "A_HARD",
     "A_PROBE",
     "BLOCK",
+    "COAST_FROM",
     "DRIFT_DS",
     "DRIFT_PRIOR",
     "DRIFT_SPREAD",
@@ -138,9 +149,11 @@ __all__ = [
     "TIGHT_MAX",
     "TIGHT_MIN",
     "TIGHT_ROOM",
+    "T_COAST",
     "T_EFFORT",
     "T_RAMP",
     "T_SLOPE",
+    "T_XREF",
     "VAR_MIN",
     "V_PLAN",
     "V_PROBE",
@@ -264,6 +277,17 @@ T_RAMP = 0.015
 (no approach) the loops carried joint 1 of lift_fast at 80 kg within its reserve at the top of the ramp, and step
 7's bar held the path to the edge rule's rate from there (0.607-0.637 s to the target at 250-500 m/s^3); with the
 approach it takes 0.443-0.453 s at 250-400 m/s^3 and 0.01-0.03 s (0.622 s at 0.005 s)."""
+T_XREF = 0.01
+"""Step 10: the time constant (s) of the low-pass of the path acceleration that stands for the level the loops have
+settled to; a reversal of the path acceleration takes about this long."""
+T_COAST = SETTLE_SAMPLES * BLOCK
+"""Step 10: how long before its braking toward the end ahead is due a path with the share below 1 stops speeding up
+(the loops' settling time, so that it brakes from a settled path acceleration of ~0)."""
+COAST_FROM = 0.5
+"""Step 10: the coast starts only where the path speeds up at this share of its rate or more (at the settled path
+acceleration).  Started at any speed-up, a Move at 126 kg creeping toward joint 3's holding end at 0.2 m/s^2 switched
+between coasting and speeding up as the end's estimate moved, each switch a change for the loops to swing on, and
+touched an end stop (acceptance case 42)."""
 STEP_SHARE = 0.4
 """Step 9: the speed-up steps at once up to this share of what every joint's room allows, and is ramped in only
 beyond it (and beyond the edge rule's rate).  The loops' overshoot is about as large as the change of the effort it
@@ -423,6 +447,10 @@ class Adaptive(EdgeAware):
         self._share = 1.0  # of the path accelerations, set near rest (:meth:`_rate_share`)
         self._hard = 0.0  # step 8's deceleration (0: none)
         self._due = 0.0  # the direction of a hard stop under way (step 8; 0: none)
+        self._x_ref = 0.0  # the path acceleration the loops have settled to (step 10)
+        self._x_smooth = 1.0 - math.exp(-BLOCK / T_XREF)
+        self._env_near = False  # the braking toward the end ahead due within T_COAST (step 10)
+        self._coasting = False  # held from speeding up until the braking starts (step 10)
         self._roomy = False  # room for the edge rule's rate at the start, judged before any swing was measured
         self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
@@ -445,6 +473,7 @@ class Adaptive(EdgeAware):
         self._count = n
         self._measure_drift(est.r)
         self._plan(est, tau)
+        self._settle_window(x)
         # The end the path stands at stays its edge until it moves away: at rest the holding ends are planned again
         # from the resting efforts, a little farther than the end the moving path was stopped at (acceptance case
         # 329 stopped short of its out-of-reach target and reported no edge).  A saturated joint that holds the path
@@ -575,6 +604,22 @@ class Adaptive(EdgeAware):
                     lim = x
         return lim
 
+    def _settle_window(self, x: float) -> None:
+        """Step 10: with the share set at rest below 1 (and no hard stop under way), the next path acceleration
+        within share A_RATE of the one the loops have settled to (the low-pass x_ref of the last ones, ``x`` the
+        latest): a reversal first ends the speed-up (or the braking) and then ramps, instead of making both
+        changes at once.  Not where the braking toward the end ahead is due: the coast has brought the path there
+        with x_ref near 0, and the envelope must be followed."""
+        self._x_ref += self._x_smooth * (x - self._x_ref)
+        if self._share < 1.0 and self._hard == 0.0 and not self._env_near:
+            big = self._share * self.a_rate
+            up, down = self._x_ref + big, big - self._x_ref
+            h = self.h
+            if self._dv_up > up * h:
+                self._dv_up = up * h if up > 0.0 else 0.0
+            if self._dv_down > down * h:
+                self._dv_down = down * h if down > 0.0 else 0.0
+
     def _ramp(self, rate: float, along: float, floor: float) -> float:
         """Step 9: the speed-up rate ``rate`` ramped in beyond ``floor`` (the edge rule's full rate, or STEP_SHARE of
         the room, if that is more): from the path acceleration along the motion, ``along`` (or the floor, if that is
@@ -644,6 +689,7 @@ class Adaptive(EdgeAware):
         self._planned = None
         s = self.state.s
         if near:
+            self._env_near = self._coasting = False
             if sd == 0.0 and self._hard > 0.0:
                 # At rest after a hard stop (step 8) the slopes are learned again from this rest, as at the start:
                 # fitted on, the braking's samples against the rest read joint 1's slope on acceptance case 321 (a
@@ -687,6 +733,7 @@ class Adaptive(EdgeAware):
         reach = d * (base - s) if math.isfinite(base) else math.inf
         if reach <= 0.0:  # past the end: the edge-aware envelope brings the path back, as hard as it braked
             b = a if self._hard < a else self._hard
+            self._env_near, self._coasting = True, False
             self.set_rates(max(down, b), max(up, b), b, b)
             return
         # A hard stop the path relies on (step 8) keeps its deceleration until rest: ended by a nearer end in
@@ -807,6 +854,17 @@ class Adaptive(EdgeAware):
         # drift is known (~10 mm of path) the plan brakes at that rate, and the cap held lift_fast at 4 m/s^2 there.
         cap = ACC_PER_BRAKE * (brake if brake > planned else planned)
         cap = self._ramp(min(cap, up if d > 0.0 else down), d * est.x_last, floor)  # and ramped in (step 9)
+        # Step 10: with the share below 1, a path speeding up stops doing so T_COAST before its braking is due, and
+        # coasts until it brakes: from speeding up straight to braking, the loops swing on both changes at once.
+        self._env_near = sd * sd >= 2.0 * brake * (end_x - abs(sd) * T_COAST)
+        self._coasting = (
+            f < 1.0
+            and self._hard == 0.0
+            and self._env_near
+            and (self._coasting or d * self._x_ref >= COAST_FROM * f * self.a_rate)
+        )
+        if self._coasting:
+            cap = 0.0
         if d > 0.0:
             self.set_rates(down, min(up, cap), brake, a)
         else:

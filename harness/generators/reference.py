@@ -114,6 +114,9 @@ class PlainAdaptive:
         self.roomy = False  # room for the edge rule's rate at the start, before any swing was measured
         self.hard = 0.0  # the deceleration of step 8's braking toward a target (0: none since the last plan)
         self.due = 0.0  # the direction of a hard stop under way (0: none)
+        self.x_ref = 0.0  # the path acceleration the loops have settled to (step 10)
+        self.env_near = False  # the braking toward the end ahead due within T_COAST (step 10)
+        self.coasting = False  # held from speeding up until the braking starts (step 10)
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
     def rest(self, y: Triple) -> None:
@@ -209,6 +212,13 @@ class PlainAdaptive:
             else:
                 self.drift_held = [(cov_s[i] - self.speed_share[i] * cov) / var for i in range(3)]
         self.plan(y)
+        # step 10: with the share below 1, each sample's path acceleration within share A_RATE of the one the loops
+        # have settled to, but where the braking toward the end ahead is due
+        self.x_ref += (1.0 - math.exp(-spec.BLOCK / spec.T_XREF)) * (x - self.x_ref)
+        if self.share < 1.0 and self.hard == 0.0 and not self.env_near:
+            big = self.share * A_RATE
+            self.acc_up = min(self.acc_up, max(self.x_ref + big, 0.0))
+            self.acc_down = min(self.acc_down, max(big - self.x_ref, 0.0))
 
     def hold_end(self, i: int, d: float, r: float, drift: float | None) -> float:
         """How far joint i's effort r may drift in direction d before it is RESERVE short of a bound: along the
@@ -304,6 +314,7 @@ class PlainAdaptive:
         self.acc_down = away if self.sd <= 0.0 else rate
         self.lo_end, self.hi_end = self.base_lo, self.base_hi
         if abs(self.sd) < spec.V_PLAN * self.s_bar:
+            self.env_near = self.coasting = False
             # at rest after a hard stop toward a target, the slopes are learned again from this rest
             if self.sd == 0.0 and self.hard > 0.0:
                 self.m, self.hard, self.m_peak = None, 0.0, [0.0, 0.0, 0.0]
@@ -338,6 +349,7 @@ class PlainAdaptive:
         reach = d * (base - self.s) if math.isfinite(base) else math.inf
         if reach <= 0.0:  # past the end: back as hard as the path braked
             b = max(a_brake, self.hard)
+            self.env_near, self.coasting = True, False
             self.brake_up = self.brake_down = b
             self.acc_up, self.acc_down = max(self.acc_up, b), max(self.acc_down, b)
             return
@@ -409,6 +421,13 @@ class PlainAdaptive:
             self.due = 0.0
         # speeding up held to ACC_PER_BRAKE times the deceleration planned (before its cap at A_BRAKE), ramped in
         cap = spec.ACC_PER_BRAKE * max(brake, planned)
+        # step 10: with the share below 1, a path speeding up at COAST_FROM of the share's rate or more stops
+        # speeding up T_COAST before the braking toward the end ahead is due, and stays so until it brakes
+        self.env_near = self.sd * self.sd >= 2.0 * brake * (end_x - abs(self.sd) * spec.T_COAST)
+        self.coasting = (self.share < 1.0 and self.hard == 0.0 and self.env_near
+                         and (self.coasting or d * self.x_ref >= spec.COAST_FROM * self.share * A_RATE))  # fmt: skip
+        if self.coasting:
+            cap = 0.0
         if d > 0.0:
             self.brake_up = brake
             self.acc_up = self.ramp(min(self.acc_up, cap), d * self.x_last, floor)
