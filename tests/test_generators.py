@@ -647,7 +647,7 @@ def test_default_rule_does_not_chatter_at_a_joints_reserve() -> None:
     """Acceptance case 248 (:func:`chatter_scenario`): joint 1 holds ~950 of its 1000 N m, share 0.55 (changes of
     1.1 rad/s^2).  Before step 10 the path acceleration chattered between speeding up at 1.1 and slowing down at 0.55
     as joint 1 touched its reserve (changes of 1.6), and at 0.5 s joints 1 and 3 reached their bounds: 10.5 mm off
-    the path.  With each change settled before the next, within 0.01 mm, at rest, at its target."""
+    the path.  With each change settled before the next, within 0.05 mm (0.006), at rest, at its target."""
     from harness.master import run_scenario
     from harness.verdict import judge
 

@@ -105,7 +105,8 @@ rule knows ahead of time how far it can still go and stop:
    sample's path acceleration stays within share x A_RATE of the one the loops have settled to (a low-pass of it,
    T_XREF; :meth:`Adaptive._settle_window`), so that a reversal first ends the speed-up and then ramps; and a path
    speeding up at COAST_FROM of its rate or more stops speeding up T_COAST before its braking toward the end ahead
-   is due and coasts until it brakes, where the window does not hold the braking back.  Acceptance case 248 (a
+   is due and coasts until it brakes, where the window does not hold the braking back (nor near rest, where
+   stopping at the end needs more than the share's deceleration).  Acceptance case 248 (a
    Slide at 43 kg, joint 1 holding 950 of 1000 N m, share 0.55) chattered between speeding up at 1.1 and slowing
    at 0.55 rad/s^2 as joint 1 touched its reserve, and joints 1 and 3 reached their bounds (10.5 mm off the path;
    0.006 mm now).  Without the coast the window delayed the braking at the ends: 14 end stops.
@@ -609,7 +610,8 @@ class Adaptive(EdgeAware):
         within share A_RATE of the one the loops have settled to (the low-pass x_ref of the last ones, ``x`` the
         latest): a reversal first ends the speed-up (or the braking) and then ramps, instead of making both
         changes at once.  Not where the braking toward the end ahead is due: the coast has brought the path there
-        with x_ref near 0, and the envelope must be followed."""
+        with x_ref near 0, and the envelope must be followed (and near rest, where stopping at the end needs more
+        than the share's deceleration, the braking is not held to it either)."""
         self._x_ref += self._x_smooth * (x - self._x_ref)
         if self._share < 1.0 and self._hard == 0.0 and not self._env_near:
             big = self._share * self.a_rate
@@ -721,6 +723,8 @@ class Adaptive(EdgeAware):
                     b_hi, down = need, max(down, need)
                 elif sd < 0.0 and need > a:
                     b_lo, up = need, max(up, need)
+                # the braking is due: step 10's window must not hold it back either
+                self._env_near = need > a
             # step 9: a speed-up beyond the edge rule's rate ramped in, either way from rest
             if sd >= 0.0:
                 up = self._ramp(up, est.x_last, floor)

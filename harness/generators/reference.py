@@ -338,6 +338,7 @@ class PlainAdaptive:
                     self.brake_up, self.acc_down = need, max(self.acc_down, need)
                 elif self.sd < 0.0 and need > a_brake:
                     self.brake_down, self.acc_up = need, max(self.acc_up, need)
+                self.env_near = need > a_brake  # the braking due: not held back by step 10's window either
             # a speed-up beyond the edge rule's rate ramped in (step 9)
             if self.sd >= 0.0:
                 self.acc_up = self.ramp(self.acc_up, self.x_last, floor)
