@@ -21,7 +21,10 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
    largest slope fitted, up to A_HARD, slowing that fast once due, and kept once the path relies on it), and the
    speed-up held to ACC_PER_BRAKE times it (or the plan's own deceleration, where that is more); a speed-up beyond
    A_RATE and STEP_SHARE of that room ramped in, from the path acceleration now up by at most JERK and by its
-   distance over T_RAMP per second;
+   distance over T_RAMP per second; with the share set at rest below 1 and no hard stop under way, no speed-up
+   from T_COAST before the braking toward the end ahead is due until it brakes (once the path sped up at
+   COAST_FROM of the share's rate or more), and, but where that braking (or near rest, the braking to the end) is
+   due, each acceleration within share A_RATE of x_ref, the low-pass (T_XREF) of the path accelerations sampled;
 1. sd_req = alpha s_bar inside the braking envelopes of both ends, sqrt(2 a d) (and d / h);
 2. sd_cmd = sd_req moved at most acc_up h up and acc_down h down from the last sd;
 3. d = the sign of sd_req (of the last sd when sd_req = 0);
