@@ -581,6 +581,40 @@ def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels
     assert est.overshoot == pytest.approx([25.0, 20.0, 0.0])
 
 
+def test_the_wait_for_the_loops_ends_once_they_have_settled() -> None:
+    """Step 11: after a change of the path acceleration the slope fit and the swing's measure wait SETTLE_SAMPLES
+    for the loops to settle; where the rule lets them (settle_early), the wait ends once every effort has been calm
+    (each change per sample at most SETTLE_TOL of its largest since the change) SETTLE_RUN samples in a row, after
+    SETTLE_MIN at least.  Efforts that settle in four samples are measured after SETTLE_MIN, and the slope is fitted
+    from that sample on (after SETTLE_SAMPLES, from the next one); efforts still ringing are not, and neither are
+    settled ones without settle_early."""
+    from harness.generators.adaptive import SETTLE_MIN, SETTLE_RUN, SETTLE_SAMPLES, Margins
+
+    y0, y1 = (500.0, 800.0, 0.0), (800.0, 500.0, 0.0)
+    settling = [y0, (700.0, 600.0, 0.0), (850.0, 460.0, 0.0), (810.0, 490.0, 0.0)] + [y1] * SETTLE_SAMPLES
+    ringing = [(800.0 + 40.0 * (-1.0) ** k, 500.0, 0.0) for k in range(SETTLE_SAMPLES)]
+
+    def run(response, early: bool) -> list[tuple[bool, bool]]:
+        est = Margins(1e-3)
+        est.settle_early = early
+        est.start(y0, 0.0)
+        est.update(0.0, y0, 0.0, None)
+        seen = []
+        for y in response:
+            est.update(2.0, y, 0.0, None)
+            seen.append((est.swing is not None, est.m is not None))
+        return seen
+
+    early = run(settling, True)
+    assert SETTLE_MIN >= 4 + SETTLE_RUN  # calm from the fifth sample on: the least wait binds
+    assert early.index((True, True)) == SETTLE_MIN - 1  # the swing measured after SETTLE_MIN samples, and the
+    assert (True, False) not in early  # slope fitted from that calm sample on
+    late = run(settling, False)
+    assert late.index((True, False)) == SETTLE_SAMPLES - 1
+    assert late.index((True, True)) == SETTLE_SAMPLES
+    assert run(ringing, True).index((True, False)) == SETTLE_SAMPLES - 1
+
+
 def test_default_rule_speeds_up_within_every_joints_room_and_ramps_it_in(geom) -> None:
     """Step 9 by hand: speeding up at a in direction d moves tau_i from r_i by d m_i a; each joint allows its room
     to its reserve (RESERVE of its range) over the largest slope fitted, the path the least of them, up to A_HARD,
@@ -784,7 +818,7 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking; lift_fast brakes
     # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
     # within its reserve while speeding up and a hard stop starts all the same; case 464, move_swing, does not
-    # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate; lift_1ms_fixed
+    # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate and ends its waits for the loops once they have settled, step 11; lift_1ms_fixed
     # cruises with joint 1 at its bound and starts none; case 248, slide_chatter, makes one change of its path
     # acceleration at a time and coasts before it brakes, step 10, and no longer saturates).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",

@@ -110,6 +110,17 @@ rule knows ahead of time how far it can still go and stop:
    Slide at 43 kg, joint 1 holding 950 of 1000 N m, share 0.55) chattered between speeding up at 1.1 and slowing
    at 0.55 rad/s^2 as joint 1 touched its reserve, and joints 1 and 3 reached their bounds (10.5 mm off the path;
    0.006 mm now).  Without the coast the window delayed the braking at the ends: 14 end stops.
+11. **The wait for the loops ended once they have settled, where every joint started with room.**  After each
+   change of the path acceleration the slope fit and the swing's measure wait SETTLE_SAMPLES (25 ms) for the loops
+   to settle.  Where the room alone gave every joint room for the edge rule's rate at the start (step 7), the wait
+   ends once every effort has been calm, each change per sample at most SETTLE_TOL of its largest since the change,
+   SETTLE_RUN samples in a row and SETTLE_MIN after the change at least (:class:`Margins`, ``settle_early``): on
+   light glass the efforts settle within ~6 ms, and the 25 ms of the start at the edge rule's rate were a large part
+   of a short path's time (traversal case 475, a Move at 0 kg: 0.263 to 0.249 s, 1.34 to 1.27 times the bound).  On
+   every path the acceptance sweep had a runaway (case 97, a Slide at 128 kg), and heavy traversal cases slowed
+   down: the wait ended while the loops still moved, the next small change of the path acceleration measured the
+   rest of the settling as its own swing, and the share fell (case 251, a Slide at 67 kg: joint 1's swing from 37 to
+   47 N m per unit, the share from 0.78 to 0.51; 2.57 to 3.05 times the bound).
 
 What each piece fixes, with the experiments, is in docs/trajectory_generation.md.
 """
@@ -141,7 +152,10 @@ __all__ = [
     "M_MIN",
     "RESERVE",
     "REST_WEIGHT",
+    "SETTLE_MIN",
+    "SETTLE_RUN",
     "SETTLE_SAMPLES",
+    "SETTLE_TOL",
     "SPEED_APART",
     "STEP_SHARE",
     "SWING",
@@ -210,6 +224,16 @@ joint that holds 96 % of its bound (6 mm, the first value, needed ~20 mm)."""
 SPEED_APART = 0.1
 """How far apart s and sd must move over the drift fit's memory for the two to be fitted together: the least
 1 - corr(s, sd)^2 (at a steady path acceleration sd^2 grows linearly with s)."""
+SETTLE_MIN = 8
+"""Step 11: the least wait (samples) for the loops to settle after a change of the path acceleration."""
+SETTLE_RUN = 3
+"""Step 11: samples in a row every effort must have been calm for the loops to count as settled (SETTLE_TOL)."""
+SETTLE_TOL = 0.1
+"""Step 11: where the rule lets them (``Margins.settle_early``), the loops count as settled after a change once
+every effort (less m_i x) has changed by at most this share of its largest change per sample since the change,
+SETTLE_RUN samples in a row and SETTLE_MIN samples after it at least; the slope fit and the swing's measure then end
+their wait of SETTLE_SAMPLES.  On traversal case 475 (a Move at 0 kg) joint 1's effort changed by 15, 7, 5, 3, 1, 1
+N m in the first samples after the start's step: settled after 8 samples."""
 SWING_STEP = 0.05
 """A change of the path acceleration between two samples (units of s per s^2) after which the rule measures how far
 the efforts swing while the loops settle (SETTLE_SAMPLES)."""
@@ -330,6 +354,9 @@ class Margins:
         self._y_prev: Sequence[float] = (0.0, 0.0, 0.0)  # the efforts of the last sample
         self._y_from: Sequence[float] = (0.0, 0.0, 0.0)  # and of the one before the change watched
         self._seen_y: list[Sequence[float]] = []
+        self.settle_early = False  # may the wait end once the loops have settled (step 11; the rule sets it)
+        self._peak_change = [0.0, 0.0, 0.0]  # the largest change per sample of each effort since the change watched
+        self._calm = 0  # samples in a row every effort has been calm
 
     def start(self, y: Sequence[float], s: float) -> None:
         """The rest the path starts from: sdd = 0 at efforts y (the holding efforts the integrators carry) and path
@@ -359,9 +386,25 @@ class Margins:
                 self._step, self._seen, self._seen_y, self._y_from = step, [], [], self._y_prev
             self._window = SETTLE_SAMPLES
         if self._window > 0:
-            self._seen.append(now)
+            seen = self._seen
+            if not seen:
+                self._peak_change, self._calm = [0.0, 0.0, 0.0], 0
+            elif step > SWING_STEP:
+                self._calm = 0
+            else:  # how the loops settle: each effort's change in this sample against its largest since the change
+                prev, peak, calm = seen[-1], self._peak_change, True
+                for i in range(3):
+                    c = abs(now[i] - prev[i])
+                    if c > peak[i]:
+                        peak[i] = c
+                    if c > SETTLE_TOL * peak[i]:
+                        calm = False
+                self._calm = self._calm + 1 if calm else 0
+            seen.append(now)
             self._seen_y.append(tuple(y))
             self._window -= 1
+            if self.settle_early and self._window > 0 and len(seen) >= SETTLE_MIN and self._calm >= SETTLE_RUN:
+                self._window = self.quiet = 0
             if self._window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self._seen) / self._step for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
@@ -649,7 +692,7 @@ class Adaptive(EdgeAware):
         if near:
             self._share, self._fast = share, True
             if est.swing is None:
-                self._roomy = share >= 1.0
+                self._roomy = est.settle_early = share >= 1.0
         f = self._share
         g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
         # Speeding up beyond the edge rule's rate on the share of every sample, the swing measured so far: set near

@@ -8,7 +8,9 @@ One step, in the order of the rules' docstrings (harness/generators/repaired.py,
 0. the estimator (adaptive.py): the first step's applied effort is the rest (sdd = 0); then every millisecond one
    sample (the reference's path acceleration over it, the effort applied over its last step) updates the slopes
    m_i (with the measured drift's share taken out) and the efforts r_i (while the path has not yet moved, it
-   restarts the fit from that rest instead) and the loops' swing after each change of the path acceleration, then
+   restarts the fit from that rest instead) and the loops' swing after each change of the path acceleration (the
+   fit skipping, and the swing watching, SETTLE_SAMPLES after it, or, where the room alone left every joint room
+   for A_RATE at the start, until every effort has been calm SETTLE_RUN samples in a row after SETTLE_MIN), then
    the drift d r_i / ds (fitted with r_i's change with sd where s and sd can be told apart), then the plan from the
    holding efforts r_i less their velocity terms: near rest the share of the path accelerations the swing leaves,
    and every acceleration below scaled by it; the acceleration away from rest each way (A_PROBE until the slopes
@@ -109,6 +111,7 @@ class PlainAdaptive:
         self.seen: list[list[float]] = []
         self.overshoot: list[float] | None = None  # beyond the efforts before and after a change, per unit change
         self.seen_y: list[Triple] = []
+        self.changes: list[list[float] | None] = []  # each effort's change per sample while the loops settle
         self.y_from: Triple = (0.0, 0.0, 0.0)  # the efforts before the change watched
         self.y_last: Triple = (0.0, 0.0, 0.0)
         self.var_min = spec.VAR_MIN
@@ -122,6 +125,20 @@ class PlainAdaptive:
         self.coasting = False  # held from speeding up until the braking starts (step 10)
 
     # -- 0. the estimator and the plan ----------------------------------------------------------------------------
+    def calm_run(self) -> int:
+        """Samples in a row, up to this one, in which every effort changed by at most SETTLE_TOL of its largest change
+        since the change watched began (None entries, samples that changed x, break the run)."""
+        run = 0
+        for k in range(len(self.changes) - 1, -1, -1):
+            c = self.changes[k]
+            if c is None:
+                break
+            peak = [max(p[i] for p in self.changes[: k + 1] if p is not None) for i in range(3)]
+            if any(c[i] > spec.SETTLE_TOL * peak[i] for i in range(3)):
+                break
+            run += 1
+        return run
+
     def rest(self, y: Triple) -> None:
         """The fit restarted from a rest at efforts y (sdd = 0) here on the path, worth REST_WEIGHT samples."""
         self.w, self.wy, self.r = spec.REST_WEIGHT, [spec.REST_WEIGHT * v for v in y], list(y)
@@ -142,9 +159,20 @@ class PlainAdaptive:
                 self.step_size, self.seen, self.seen_y, self.y_from = abs(x - self.x_last), [], [], self.y_last
             self.window = spec.SETTLE_SAMPLES
         if self.window > 0:
+            # how the loops settle: each effort's change per sample (None in a sample that changed x) ...
+            change = None if abs(x - self.x_last) > spec.SWING_STEP or not self.seen else [
+                abs(now[i] - self.seen[-1][i]) for i in range(3)]  # fmt: skip
+            self.changes = [] if not self.seen else self.changes
+            self.changes.append(change)
             self.seen.append(now)
             self.seen_y.append(y)
             self.window -= 1
+            # ... and they have settled once, SETTLE_RUN samples in a row, each was at most SETTLE_TOL of the largest
+            # one since the change watched began (up to that sample), and SETTLE_MIN samples have passed
+            # (only where every joint started with room: step 11)
+            settled = len(self.seen) >= spec.SETTLE_MIN and self.calm_run() >= spec.SETTLE_RUN
+            if self.roomy and self.window > 0 and settled:
+                self.window = self.quiet = 0
             if self.window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self.seen) / self.step_size for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
