@@ -818,9 +818,10 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # slide_reversal, brakes at its edge without saturating and runs the share's near-rest braking; lift_fast brakes
     # hard toward its target without saturating and learns its slopes again at rest there; at 130 kg joint 1 comes
     # within its reserve while speeding up and a hard stop starts all the same; case 464, move_swing, does not
-    # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate and ends its waits for the loops once they have settled, step 11; lift_1ms_fixed
-    # cruises with joint 1 at its bound and starts none; case 248, slide_chatter, makes one change of its path
-    # acceleration at a time and coasts before it brakes, step 10, and no longer saturates).
+    # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate and ends its
+    # waits for the loops once they have settled, step 11; lift_1ms_fixed cruises with joint 1 at its bound and
+    # starts none; case 248, slide_chatter, makes one change of its path acceleration at a time and coasts before it
+    # brakes, step 10, and no longer saturates).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",
                    "lift_roomy", "move_overshoot", "slide_chatter")  # fmt: skip
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
