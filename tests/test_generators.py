@@ -348,17 +348,6 @@ def roomy_scenario():
     )  # fmt: skip
 
 
-def wander_scenario():
-    """Traversal case 263: Lift -0.094 m at s_bar = 0.31 m/s, 17 kg, the stick stepped to full, from
-    q = (0.236, 1.092, 0.498), run for 0.6 s (at its target after 0.40 s).  Its path acceleration wanders by
-    0.1 m/s^2 while it speeds up, and the hard stop is set by the overshoot beyond the level that asked for."""
-    return acceptance_case(
-        "lift_wander", "lift", 0.6, [0.23590575519580048, 1.0917297891058912, 0.498332419717238],
-        17.019429483925556, 0.3078635230547211,
-        [[0.0, 0.0], [1e-06, -1.0], [1.9203267281562402, -1.0], [1.9203277281562403, 0.0]], -0.09444490700936053,
-    )  # fmt: skip
-
-
 def overshoot_scenario():
     """Traversal case 139: Move 0.137 m at s_bar = 0.56 m/s, 48 kg, the stick stepped to full, from
     q = (0.842, 0.897, 0.790).  Joint 1's effort rises as the path brakes (m_1 = -82 N m s^2/m), from ~510 N m;
@@ -592,31 +581,6 @@ def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels
     assert est.overshoot == pytest.approx([25.0, 20.0, 0.0])
 
 
-def test_the_overshoot_does_not_count_what_the_path_acceleration_asked_for() -> None:
-    """Efforts that follow the path acceleration at once (tau_i = r_i + m_i x, no loops to swing) overshoot nothing,
-    also where x goes past where it ends (from 2 to 2.1 and back): once the slopes are known, the level of the
-    farthest x since the change bounds the overshoot too.  Counted against the efforts before and after alone, the
-    excursion read as an overshoot of m_i per unit (traversal case 263, a Lift at 17 kg, whose path acceleration
-    wandered by 0.1 m/s^2 while it sped up: joint 1's as 99 N m per unit, and the hard stop braked at 2.05 m/s^2
-    instead of 4.4)."""
-    from harness.generators.adaptive import SETTLE_SAMPLES, Margins
-
-    r, m = (500.0, 800.0, 0.0), (60.0, -40.0, 0.0)
-
-    def level(x: float) -> tuple[float, float, float]:
-        return (r[0] + m[0] * x, r[1] + m[1] * x, 0.0)
-
-    est = Margins(1e-3)
-    est.start(r, 0.0)
-    est.update(0.0, r, 0.0, None)
-    for _ in range(3 * SETTLE_SAMPLES):
-        est.update(2.0, level(2.0), 0.0, None)
-    assert est.m == pytest.approx(m) and est.overshoot == pytest.approx([0.0, 0.0, 0.0])
-    for x in [2.1] * 10 + [2.0] * (2 * SETTLE_SAMPLES):
-        est.update(x, level(x), 0.0, None)
-    assert est.overshoot == pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
-
-
 def test_the_wait_for_the_loops_ends_once_they_have_settled() -> None:
     """Step 11: after a change of the path acceleration the slope fit and the swing's measure wait SETTLE_SAMPLES
     for the loops to settle; where the rule lets them (settle_early), the wait ends once every effort has been calm
@@ -819,7 +783,7 @@ def test_default_rule_keeps_the_hard_braking_it_relies_on() -> None:
     [
         "lift_abrupt", "move_abrupt", "slide", "slide_abrupt", "move_edge", "move_hold", "move_tilt", "slide_reversal",
         "move_creep", "lift_fast", "lift_back", "lift_fast_130", "move_swing", "lift_roomy", "lift_1ms_fixed",
-        "move_overshoot", "slide_chatter", "lift_wander",
+        "move_overshoot", "slide_chatter",
     ],
 )
 def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
@@ -845,7 +809,6 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
         "lift_1ms_fixed": fixed_1ms_scenario,
         "move_overshoot": overshoot_scenario,
         "slide_chatter": chatter_scenario,
-        "lift_wander": wander_scenario,
     }
     scenario = scenarios[name]() if name in scenarios else Scenario.load(shipped(name))
     rec = run_scenario(scenario)
@@ -858,10 +821,9 @@ def test_default_rule_is_bit_identical_to_its_plain_version(name: str) -> None:
     # start one: the swing outgrew the share set at rest; lift_roomy starts at the edge rule's rate and ends its
     # waits for the loops once they have settled, step 11; lift_1ms_fixed cruises with joint 1 at its bound and
     # starts none; case 248, slide_chatter, makes one change of its path acceleration at a time and coasts before it
-    # brakes, step 10, and no longer saturates; traversal case 263, lift_wander, brakes hard within the overshoot
-    # beyond the level its wandering path acceleration asked for).
+    # brakes, step 10, and no longer saturates).
     unsaturated = ("move_edge", "slide", "move_hold", "slide_reversal", "lift_fast", "lift_back", "lift_fast_130",
-                   "lift_roomy", "move_overshoot", "slide_chatter", "lift_wander")  # fmt: skip
+                   "lift_roomy", "move_overshoot", "slide_chatter")  # fmt: skip
     assert name in unsaturated or any(rec[f"sat{i}"].any() for i in (1, 2, 3))
     with Plant(parameters=dict(scenario.fmu_parameters())) as plant:
         lo, hi = tau_bounds(plant)

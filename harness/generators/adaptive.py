@@ -74,11 +74,10 @@ rule knows ahead of time how far it can still go and stop:
    efforts now), and the slopes and swings are measured, the path brakes at KAPPA_HARD of what every joint's room to
    its reserve allows with the loops' overshoot included (:func:`_hard_brake`), up to A_HARD, and slows that fast
    once the braking is due (harder once it is only as far as the room allows from a pause).  The overshoot is how far
-   the efforts went beyond where they were before a change of the path acceleration, where they settled after it and
-   the level the farthest path acceleration on the way asked for, per unit of the change, the largest seen: the
-   swing of step 7 also counts the lag toward the new level (on the safe side of it), and counted on top of the
-   braking's own m_i D it held traversal case 139 (a Move at 48 kg; joint 1's swing 92, its overshoot 36 N m per
-   m/s^2) to 2.2 m/s^2 (0.468 s to the target; 0.437 s at 2.8-2.9).  Once the
+   the efforts went beyond both where they were before a change of the path acceleration and where they settled after
+   it, per unit of the change, the largest seen: the swing of step 7 also counts the lag toward the new level (on the
+   safe side of it), and counted on top of the braking's own m_i D it held traversal case 139 (a Move at 48 kg; joint
+   1's swing 92, its overshoot 36 N m per m/s^2) to 2.2 m/s^2 (0.468 s to the target; 0.437 s at 2.8-2.9).  Once the
    path relies on it (the plan's own braking could no longer stop it before the end) it keeps that deceleration until
    rest, also where a nearer end appears or the conditions fail.  At the edge rule's 2 m/s^2 the braking took 0.44 s
    of lift_fast's 0.70 s (80 kg, from 0.88 m/s).  At rest after such a stop the slopes are learned again from that
@@ -354,7 +353,6 @@ class Margins:
         self._seen: list[list[float]] = []
         self._y_prev: Sequence[float] = (0.0, 0.0, 0.0)  # the efforts of the last sample
         self._y_from: Sequence[float] = (0.0, 0.0, 0.0)  # and of the one before the change watched
-        self._x_from = self._x_far = 0.0  # the path acceleration before that change, and the farthest from it since
         self._seen_y: list[Sequence[float]] = []
         self.settle_early = False  # may the wait end once the loops have settled (step 11; the rule sets it)
         self._peak_change = [0.0, 0.0, 0.0]  # the largest change per sample of each effort since the change watched
@@ -386,7 +384,6 @@ class Margins:
         if step > SWING_STEP:
             if self._window == 0 or step > self._step:
                 self._step, self._seen, self._seen_y, self._y_from = step, [], [], self._y_prev
-                self._x_from = self._x_far = self.x_last
             self._window = SETTLE_SAMPLES
         if self._window > 0:
             seen = self._seen
@@ -403,8 +400,6 @@ class Margins:
                     if c > SETTLE_TOL * peak[i]:
                         calm = False
                 self._calm = self._calm + 1 if calm else 0
-            if abs(x - self._x_from) > abs(self._x_far - self._x_from):
-                self._x_far = x
             seen.append(now)
             self._seen_y.append(tuple(y))
             self._window -= 1
@@ -413,23 +408,10 @@ class Margins:
             if self._window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self._seen) / self._step for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
-                # The overshoot is counted beyond the efforts the path acceleration itself asked for on the way:
-                # where it went farther than where it ended, the level of the farthest one too (from the slopes, once
-                # known), per unit of the larger of the step and that farthest change.  Counted against the efforts
-                # before and after alone, a path acceleration that wandered read as the loops' overshoot: traversal
-                # case 263 (a Lift at 17 kg) went from 4.73 to 4.62 and back to 4.75 m/s^2 while it sped up, joint 1
-                # followed it (m_1 = 64 N m s^2/m) and then drifted back, and its 9 N m above both ends, over the
-                # step of 0.08, read as 99 N m per unit; the hard stop braked at 2.05 m/s^2 (4.36 now; 0.439 s to the
-                # target, 0.402 s now).
                 over = []
-                far = self._x_far - self._x_from
-                unit = abs(far) if abs(far) > self._step else self._step
                 for i in range(3):
                     lo, hi = min(self._y_from[i], y[i]), max(self._y_from[i], y[i])
-                    if self.m is not None:
-                        level = self._y_from[i] + self.m[i] * far
-                        lo, hi = min(lo, level), max(hi, level)
-                    over.append(max(max(v[i] - hi, lo - v[i]) for v in self._seen_y) / unit)
+                    over.append(max(max(v[i] - hi, lo - v[i]) for v in self._seen_y) / self._step)
                 self.overshoot = over if self.overshoot is None else [max(self.overshoot[i], over[i]) for i in range(3)]
         self._y_prev = tuple(y)
         # The loops take ~30 ms to settle after the path acceleration changes (the efforts swing +-50 N m while

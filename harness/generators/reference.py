@@ -113,8 +113,6 @@ class PlainAdaptive:
         self.seen_y: list[Triple] = []
         self.changes: list[list[float] | None] = []  # each effort's change per sample while the loops settle
         self.y_from: Triple = (0.0, 0.0, 0.0)  # the efforts before the change watched
-        self.x_from = 0.0  # and the path acceleration
-        self.seen_x: list[float] = []  # the path accelerations since
         self.y_last: Triple = (0.0, 0.0, 0.0)
         self.var_min = spec.VAR_MIN
         self.share = 1.0  # of the path accelerations
@@ -159,7 +157,6 @@ class PlainAdaptive:
         if abs(x - self.x_last) > spec.SWING_STEP:
             if self.window == 0 or abs(x - self.x_last) > self.step_size:
                 self.step_size, self.seen, self.seen_y, self.y_from = abs(x - self.x_last), [], [], self.y_last
-                self.x_from, self.seen_x = self.x_last, []
             self.window = spec.SETTLE_SAMPLES
         if self.window > 0:
             # how the loops settle: each effort's change per sample (None in a sample that changed x) ...
@@ -169,7 +166,6 @@ class PlainAdaptive:
             self.changes.append(change)
             self.seen.append(now)
             self.seen_y.append(y)
-            self.seen_x.append(x)
             self.window -= 1
             # ... and they have settled once, SETTLE_RUN samples in a row, each was at most SETTLE_TOL of the largest
             # one since the change watched began (up to that sample), and SETTLE_MIN samples have passed
@@ -180,17 +176,10 @@ class PlainAdaptive:
             if self.window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self.seen) / self.step_size for i in range(3)]
                 self.swing = seen if self.swing is None else [max(self.swing[i], seen[i]) for i in range(3)]
-                # the overshoot: how far the efforts went beyond where they were before the change, where they
-                # settled and (the slopes known) the level the farthest path acceleration since the change asked for
-                # (the first of the farthest), per unit of the larger of the step and that farthest change
-                reach = max(abs(v - self.x_from) for v in self.seen_x)
-                far = next(v for v in self.seen_x if abs(v - self.x_from) == reach) - self.x_from
-                unit = max(abs(far), self.step_size)
+                # the overshoot: how far the efforts went beyond both where they were before the change and where
+                # they settled
                 band = [(min(self.y_from[i], y[i]), max(self.y_from[i], y[i])) for i in range(3)]
-                if self.m is not None:
-                    levels = [self.y_from[i] + self.m[i] * far for i in range(3)]
-                    band = [(min(band[i][0], levels[i]), max(band[i][1], levels[i])) for i in range(3)]
-                over = [max(max(v[i] - band[i][1], band[i][0] - v[i]) for v in self.seen_y) / unit
+                over = [max(max(v[i] - band[i][1], band[i][0] - v[i]) for v in self.seen_y) / self.step_size
                         for i in range(3)]  # fmt: skip
                 self.overshoot = over if self.overshoot is None else [max(self.overshoot[i], over[i]) for i in range(3)]
         self.y_last = y
