@@ -233,7 +233,7 @@ SETTLE_TOL = 0.1
 every effort (less m_i x) has changed by at most this share of its largest change per sample since the change,
 SETTLE_RUN samples in a row and SETTLE_MIN samples after it at least; the slope fit and the swing's measure then end
 their wait of SETTLE_SAMPLES.  On traversal case 475 (a Move at 0 kg) joint 1's effort changed by 15, 7, 5, 3, 1, 1
-N m in the first samples after the start's step: settled after 8 samples."""
+N m in the first samples after the start's step: settled after 9 samples (9 ms)."""
 SWING_STEP = 0.05
 """A change of the path acceleration between two samples (units of s per s^2) after which the rule measures how far
 the efforts swing while the loops settle (SETTLE_SAMPLES)."""
