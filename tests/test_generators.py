@@ -583,11 +583,11 @@ def test_the_overshoot_counts_what_the_loops_carry_the_effort_beyond_both_levels
 
 def test_the_wait_for_the_loops_ends_once_they_have_settled() -> None:
     """Step 11: after a change of the path acceleration the slope fit and the swing's measure wait SETTLE_SAMPLES
-    for the loops to settle; where the rule lets them (settle_early), the wait ends once every effort has been calm
+    for the loops to settle; where the rule lets them (roomy), the wait ends once every effort has been calm
     (each change per sample at most SETTLE_TOL of its largest since the change) SETTLE_RUN samples in a row, after
     SETTLE_MIN at least.  Efforts that settle in four samples are measured after SETTLE_MIN, and the slope is fitted
     from that sample on (after SETTLE_SAMPLES, from the next one); efforts still ringing are not, and neither are
-    settled ones without settle_early."""
+    settled ones without roomy."""
     from harness.generators.adaptive import SETTLE_MIN, SETTLE_RUN, SETTLE_SAMPLES, Margins
 
     y0, y1 = (500.0, 800.0, 0.0), (800.0, 500.0, 0.0)
@@ -596,7 +596,7 @@ def test_the_wait_for_the_loops_ends_once_they_have_settled() -> None:
 
     def run(response, early: bool) -> list[tuple[bool, bool]]:
         est = Margins(1e-3)
-        est.settle_early = early
+        est.roomy = early
         est.start(y0, 0.0)
         est.update(0.0, y0, 0.0, None)
         seen = []

@@ -114,7 +114,7 @@ rule knows ahead of time how far it can still go and stop:
    change of the path acceleration the slope fit and the swing's measure wait SETTLE_SAMPLES (25 ms) for the loops
    to settle.  Where the room alone gave every joint room for the edge rule's rate at the start (step 7), the wait
    ends once every effort has been calm, each change per sample at most SETTLE_TOL of its largest since the change,
-   SETTLE_RUN samples in a row and SETTLE_MIN after the change at least (:class:`Margins`, ``settle_early``): on
+   SETTLE_RUN samples in a row and SETTLE_MIN after the change at least (:class:`Margins`, ``roomy``): on
    light glass the efforts settle within ~6 ms, and the 25 ms of the start at the edge rule's rate were a large part
    of a short path's time (traversal case 475, a Move at 0 kg: 0.263 to 0.249 s, 1.34 to 1.27 times the bound).  On
    every path the acceptance sweep had a runaway (case 97, a Slide at 128 kg), and heavy traversal cases slowed
@@ -229,7 +229,7 @@ SETTLE_MIN = 8
 SETTLE_RUN = 3
 """Step 11: samples in a row every effort must have been calm for the loops to count as settled (SETTLE_TOL)."""
 SETTLE_TOL = 0.1
-"""Step 11: where the rule lets them (``Margins.settle_early``), the loops count as settled after a change once
+"""Step 11: where the rule lets them (``Margins.roomy``), the loops count as settled after a change once
 every effort (less m_i x) has changed by at most this share of its largest change per sample since the change,
 SETTLE_RUN samples in a row and SETTLE_MIN samples after it at least; the slope fit and the swing's measure then end
 their wait of SETTLE_SAMPLES.  On traversal case 475 (a Move at 0 kg) joint 1's effort changed by 15, 7, 5, 3, 1, 1
@@ -354,7 +354,9 @@ class Margins:
         self._y_prev: Sequence[float] = (0.0, 0.0, 0.0)  # the efforts of the last sample
         self._y_from: Sequence[float] = (0.0, 0.0, 0.0)  # and of the one before the change watched
         self._seen_y: list[Sequence[float]] = []
-        self.settle_early = False  # may the wait end once the loops have settled (step 11; the rule sets it)
+        # every joint started with room for the edge rule's rate (the rule sets it): the waits may end once the
+        # loops have settled (step 11)
+        self.roomy = False
         self._peak_change = [0.0, 0.0, 0.0]  # the largest change per sample of each effort since the change watched
         self._calm = 0  # samples in a row every effort has been calm
 
@@ -403,7 +405,7 @@ class Margins:
             seen.append(now)
             self._seen_y.append(tuple(y))
             self._window -= 1
-            if self.settle_early and self._window > 0 and len(seen) >= SETTLE_MIN and self._calm >= SETTLE_RUN:
+            if self.roomy and self._window > 0 and len(seen) >= SETTLE_MIN and self._calm >= SETTLE_RUN:
                 self._window = self.quiet = 0
             if self._window == 0:
                 seen = [max(abs(v[i] - now[i]) for v in self._seen) / self._step for i in range(3)]
@@ -495,7 +497,6 @@ class Adaptive(EdgeAware):
         self._x_smooth = 1.0 - math.exp(-BLOCK / T_XREF)
         self._env_near = False  # the braking toward the end ahead due within T_COAST (step 10)
         self._coasting = False  # held from speeding up until the braking starts (step 10)
-        self._roomy = False  # room for the edge rule's rate at the start, judged before any swing was measured
         self._fast = True  # may the path speed up beyond the edge rule's rate (no effort near a bound since rest)
 
     def _learn(self, tau: Triple) -> None:
@@ -692,7 +693,7 @@ class Adaptive(EdgeAware):
         if near:
             self._share, self._fast = share, True
             if est.swing is None:
-                self._roomy = est.settle_early = share >= 1.0
+                est.roomy = share >= 1.0  # judged before any swing was measured
         f = self._share
         g = f if f < 1.0 else 1.0  # slowing down and braking: no harder than the edge rule
         # Speeding up beyond the edge rule's rate on the share of every sample, the swing measured so far: set near
@@ -725,7 +726,7 @@ class Adaptive(EdgeAware):
         if m_fit is None:
             # and, where a joint has less room than the full share needs, no faster than V_PROBE s_bar
             capped = f < 1.0 and abs(sd) >= max(V_PROBE * self.s_bar, math.sqrt(2.0 * a * X_PROBE))
-            away = 0.0 if capped else (self.a_rate if self._roomy and f >= 1.0 else A_PROBE * g)
+            away = 0.0 if capped else (self.a_rate if est.roomy and f >= 1.0 else A_PROBE * g)
         else:
             away = a_up
         up = away if sd >= 0.0 else a_rate
